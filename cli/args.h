@@ -1,0 +1,64 @@
+// Command-line options for the amorph subcommands: declare, parse, read. The one parser the CLI
+// uses. Usage errors print a message and exit status 2; --help prints the usage and exits 0.
+#pragma once
+
+#include <string>
+#include <vector>
+
+namespace amorph::cli {
+
+class ArgParser {
+ public:
+  // `command` as typed ("amorph bench"), a one-line summary, and free text for the help's end.
+  ArgParser(std::string command, std::string summary, std::string details = "");
+
+  // Declare options before parse(). `metavar` names the value in the help ("FILE").
+  void option(const std::string& name, const std::string& metavar, const std::string& help,
+              const std::string& default_value = "", bool required = false);
+  void flag(const std::string& name, const std::string& help);
+  // Positional arguments, in order.
+  void positional(const std::string& metavar, const std::string& help, bool required = true);
+
+  // Parses argv (argv[0] is the subcommand's name). Returns false when the caller should exit
+  // with exit_code(): 0 after --help, 2 after a usage error (already printed on stderr).
+  bool parse(int argc, char** argv);
+  int exit_code() const { return exit_code_; }
+
+  bool has(const std::string& name) const;  // given on the command line (or a flag set)
+  std::string str(const std::string& name) const;
+  // Typed reads; a malformed value prints a usage error and sets failed().
+  long long integer(const std::string& name);
+  double number(const std::string& name);
+  std::vector<long long> integer_list(const std::string& name);  // "4,7,9"
+  std::vector<std::string> string_list(const std::string& name);  // "a,b,c"
+  bool set(const std::string& name) const { return has(name); }  // for flags
+  std::string positional_value(size_t i) const;
+
+  // True once a typed read failed; the subcommand should return 2.
+  bool failed() const { return failed_; }
+  // Prints "amorph bench: <message>" and a pointer to --help on stderr; returns 2.
+  int usage_error(const std::string& message);
+  std::string help() const;
+
+ private:
+  struct Option {
+    std::string name, metavar, help, default_value;
+    bool required = false, is_flag = false, given = false;
+    std::string value;
+  };
+  struct Positional {
+    std::string metavar, help;
+    bool required = true;
+  };
+  const Option* find(const std::string& name) const;
+  Option* find(const std::string& name);
+
+  std::string command_, summary_, details_;
+  std::vector<Option> options_;
+  std::vector<Positional> positionals_;
+  std::vector<std::string> positional_values_;
+  int exit_code_ = 0;
+  bool failed_ = false;
+};
+
+}  // namespace amorph::cli

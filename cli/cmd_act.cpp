@@ -1,0 +1,65 @@
+// amorph act --policy FILE --tokens FILE|-: one robot's actions from its tokens, as text.
+#include <cstdio>
+#include <fstream>
+#include <iostream>
+
+#include "amorph/session.h"
+#include "args.h"
+#include "commands.h"
+#include "tokens_text.h"
+
+namespace amorph::cli {
+
+int run_act(int argc, char** argv) {
+  ArgParser args("amorph act",
+                 "Run a policy once on one robot's tokens: one limb per input line "
+                 "(whitespace-separated numbers, as many as the policy's features per token),\n"
+                 "one line per limb out (the policy's outputs for that limb).",
+                 "Lines that are blank or start with '#' are skipped. Exit status 1 on bad input.");
+  args.option("--policy", "FILE", "the policy file", "", true);
+  args.option("--tokens", "FILE|-", "tokens, '-' for stdin", "", true);
+  if (!args.parse(argc, argv)) return args.exit_code();
+
+  LoadResult loaded = Policy::load_file(args.str("--policy"));
+  if (!loaded.ok()) {
+    std::fprintf(stderr, "amorph act: %s [%s]\n", loaded.message.c_str(), to_string(loaded.error));
+    return 1;
+  }
+  const NetworkConfig& c = loaded.policy->config();
+  TextTokens tokens;
+  const std::string source = args.str("--tokens");
+  if (source == "-") {
+    tokens = read_text_tokens(std::cin, c.features_per_token);
+  } else {
+    std::ifstream in(source);
+    if (!in) {
+      std::fprintf(stderr, "amorph act: cannot open tokens file '%s'\n", source.c_str());
+      return 1;
+    }
+    tokens = read_text_tokens(in, c.features_per_token);
+  }
+  if (!tokens.error.empty()) {
+    std::fprintf(stderr, "amorph act: %s: %s\n", source == "-" ? "stdin" : source.c_str(),
+                 tokens.error.c_str());
+    return 1;
+  }
+  SessionResult s = Session::create(loaded.policy, tokens.limbs);
+  if (!s.ok()) {
+    std::fprintf(stderr, "amorph act: %s\n", s.message.c_str());
+    return 1;
+  }
+  std::vector<float> out(static_cast<size_t>(tokens.limbs) * c.outputs_per_token);
+  ActStatus st = s.session->act(tokens.values.data(), tokens.limbs, out.data());
+  if (st != ActStatus::kOk) {
+    std::fprintf(stderr, "amorph act: act() failed: %s\n", to_string(st));
+    return 1;
+  }
+  for (int i = 0; i < tokens.limbs; ++i) {
+    for (int o = 0; o < c.outputs_per_token; ++o)
+      std::printf(o ? " %.9g" : "%.9g", out[static_cast<size_t>(i) * c.outputs_per_token + o]);
+    std::printf("\n");
+  }
+  return 0;
+}
+
+}  // namespace amorph::cli

@@ -1,0 +1,146 @@
+// amorph bench: act() latency on a pinned thread, after warm-up, with percentiles and GFLOP/s.
+#include <sched.h>
+#include <time.h>
+
+#include <cstdio>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "amorph/session.h"
+#include "args.h"
+#include "commands.h"
+#include "json.h"
+#include "percentiles.h"
+
+namespace amorph::cli {
+namespace {
+
+double now_us() {
+  timespec ts;
+  clock_gettime(CLOCK_MONOTONIC, &ts);  // vDSO: no system call
+  return ts.tv_sec * 1e6 + ts.tv_nsec * 1e-3;
+}
+
+bool pin_to_cpu(int cpu) {
+  cpu_set_t set;
+  CPU_ZERO(&set);
+  CPU_SET(cpu, &set);
+  return sched_setaffinity(0, sizeof set, &set) == 0;
+}
+
+// Tokens in the range real robots produce (positions ~1, velocities ~1-10, one-hots, [0,1]).
+std::vector<float> bench_tokens(size_t count, uint32_t seed) {
+  std::mt19937 rng(seed);
+  std::normal_distribution<float> g(0.0f, 1.0f);
+  std::vector<float> t(count);
+  for (float& v : t) v = g(rng);
+  return t;
+}
+
+}  // namespace
+
+int run_bench(int argc, char** argv) {
+  ArgParser args(
+      "amorph bench",
+      "Measure Session::act latency: pins the thread, warms up, then times every call.\n"
+      "Each case runs `robots` robots in one act_batch call; with --mixed the robots cycle "
+      "through the --limbs list in one case instead of one case per limb count.",
+      "Output: p50, p99, p99.9 and max in microseconds per call, and GFLOP/s at the median.\n"
+      "With --json: one line per case with keys limbs, robots, p50_us, p99_us, p999_us,\n"
+      "max_us, gflops (plus mean_us, calls, kernels).");
+  args.option("--policy", "FILE", "the policy file", "", true);
+  args.option("--limbs", "N[,N...]", "limb counts, one case each", "7");
+  args.option("--robots", "R", "robots per call", "1");
+  args.option("--calls", "K", "timed calls per case", "20000");
+  args.option("--warmup", "W", "untimed calls before timing", "2000");
+  args.option("--cpu", "C", "CPU to pin to (-1: do not pin)", "1");
+  args.flag("--mixed", "one case: R robots cycling through the --limbs list");
+  args.flag("--json", "one JSON line per case");
+  if (!args.parse(argc, argv)) return args.exit_code();
+  const auto limbs_list = args.integer_list("--limbs");
+  const long long robots = args.integer("--robots");
+  const long long calls = args.integer("--calls");
+  const long long warmup = args.integer("--warmup");
+  const long long cpu = args.integer("--cpu");
+  if (args.failed()) return 2;
+  for (long long n : limbs_list)
+    if (n < 1 || n > 4096) return args.usage_error("--limbs values must be in 1..4096");
+  if (robots < 1 || robots > 4096) return args.usage_error("--robots must be in 1..4096");
+  if (calls < 1 || calls > 100000000) return args.usage_error("--calls must be in 1..1e8");
+  if (warmup < 0) return args.usage_error("--warmup must be >= 0");
+
+  LoadResult loaded = Policy::load_file(args.str("--policy"));
+  if (!loaded.ok()) {
+    std::fprintf(stderr, "amorph bench: %s [%s]\n", loaded.message.c_str(),
+                 to_string(loaded.error));
+    return 1;
+  }
+  if (cpu >= 0 && !pin_to_cpu(static_cast<int>(cpu)))
+    std::fprintf(stderr, "amorph bench: warning: could not pin to CPU %lld\n", cpu);
+  const NetworkConfig& c = loaded.policy->config();
+  const bool json = args.set("--json");
+  if (!json)
+    std::printf("%s: kernels %s, pinned to CPU %lld, %lld calls per case after %lld warm-up\n",
+                args.str("--policy").c_str(), loaded.policy->kernel_name(), cpu, calls, warmup);
+
+  std::vector<std::vector<int>> cases;
+  if (args.set("--mixed")) {
+    std::vector<int> mix;
+    for (long long r = 0; r < robots; ++r)
+      mix.push_back(static_cast<int>(limbs_list[r % limbs_list.size()]));
+    cases.push_back(mix);
+  } else {
+    for (long long n : limbs_list) cases.push_back(std::vector<int>(robots, static_cast<int>(n)));
+  }
+
+  std::vector<double> times(static_cast<size_t>(calls));
+  for (const std::vector<int>& limbs : cases) {
+    int max_limbs = 0, total = 0;
+    for (int n : limbs) max_limbs = std::max(max_limbs, n), total += n;
+    SessionResult s = Session::create(loaded.policy, max_limbs, static_cast<int>(limbs.size()));
+    if (!s.ok()) {
+      std::fprintf(stderr, "amorph bench: %s\n", s.message.c_str());
+      return 1;
+    }
+    auto tokens = bench_tokens(static_cast<size_t>(total) * c.features_per_token, 1);
+    std::vector<float> actions(static_cast<size_t>(total) * c.outputs_per_token);
+    const int n_robots = static_cast<int>(limbs.size());
+    for (long long i = 0; i < warmup; ++i)
+      s.session->act_batch(tokens.data(), limbs.data(), n_robots, actions.data());
+    for (long long i = 0; i < calls; ++i) {
+      const double t0 = now_us();
+      ActStatus st = s.session->act_batch(tokens.data(), limbs.data(), n_robots, actions.data());
+      times[i] = now_us() - t0;
+      if (st != ActStatus::kOk) {
+        std::fprintf(stderr, "amorph bench: act failed: %s\n", to_string(st));
+        return 1;
+      }
+    }
+    double flops = 0;
+    for (int n : limbs) flops += c.flops(n);
+    Percentiles p = percentiles(times);
+    const double gflops = flops / (p.p50 * 1e3);
+    if (json) {
+      Json j;
+      j.begin_object();
+      if (args.set("--mixed")) j.key("limbs").array(limbs);
+      else j.field("limbs", limbs[0]);
+      j.field("robots", n_robots).field("p50_us", p.p50).field("p99_us", p.p99);
+      j.field("p999_us", p.p999).field("max_us", p.max).field("gflops", gflops);
+      j.field("mean_us", p.mean).field("calls", calls).field("kernels", loaded.policy->kernel_name());
+      j.end_object();
+      std::printf("%s\n", j.str().c_str());
+    } else {
+      std::string label = args.set("--mixed") ? std::to_string(total) + " limbs (mixed)"
+                                               : std::to_string(limbs[0]) + " limbs";
+      std::printf("%-18s x %3d robots: p50 %8.2f us  p99 %8.2f  p99.9 %8.2f  max %8.2f  "
+                  "%6.1f GFLOP/s\n",
+                  label.c_str(), n_robots, p.p50, p.p99, p.p999, p.max, gflops);
+    }
+    std::fflush(stdout);
+  }
+  return 0;
+}
+
+}  // namespace amorph::cli

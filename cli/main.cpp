@@ -1,0 +1,46 @@
+// amorph: one command-line program for the whole project; `amorph help` lists the subcommands.
+#include <cstdio>
+#include <cstring>
+#include <iterator>
+
+#include "commands.h"
+#include "version.h"
+
+namespace amorph::cli {
+namespace {
+
+const Command kCommands[] = {
+    {"inspect", "print a policy file's configuration, tensors and metadata", run_inspect},
+    {"act", "run a policy on tokens from a file or stdin, one action per limb out", run_act},
+    {"bench", "measure act() latency (p50/p99/p99.9/max) and GFLOP/s on a pinned thread",
+     run_bench},
+};
+
+void print_usage(FILE* out) {
+  std::fprintf(out,
+               "amorph %s: one transformer policy for robots of any body.\n\n"
+               "usage: amorph COMMAND [OPTIONS]   (amorph COMMAND --help for each)\n\ncommands:\n",
+               kVersion);
+  for (const Command& c : kCommands) std::fprintf(out, "  %-14s %s\n", c.name, c.summary);
+}
+
+}  // namespace
+}  // namespace amorph::cli
+
+int main(int argc, char** argv) {
+  using namespace amorph::cli;
+  if (argc < 2 || !std::strcmp(argv[1], "help") || !std::strcmp(argv[1], "--help") ||
+      !std::strcmp(argv[1], "-h")) {
+    print_usage(stdout);
+    return argc < 2 ? 2 : 0;
+  }
+  if (!std::strcmp(argv[1], "--version")) {
+    std::printf("amorph %s\n", amorph::cli::kVersion);
+    return 0;
+  }
+  for (const Command& c : kCommands)
+    if (!std::strcmp(argv[1], c.name)) return c.run(argc - 1, argv + 1);
+  std::fprintf(stderr, "amorph: unknown command '%s'\n\n", argv[1]);
+  print_usage(stderr);
+  return 2;
+}

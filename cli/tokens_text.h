@@ -1,0 +1,20 @@
+// Tokens as text: one limb per line, whitespace-separated numbers; blank lines and lines starting
+// with '#' are skipped. Used by `amorph act`.
+#pragma once
+
+#include <istream>
+#include <string>
+#include <vector>
+
+namespace amorph::cli {
+
+struct TextTokens {
+  std::vector<float> values;  // (limbs x features)
+  int limbs = 0;
+  std::string error;          // empty on success: "line 3: expected 19 numbers, got 18"
+};
+
+// Reads every line; each must hold exactly `features` finite numbers.
+TextTokens read_text_tokens(std::istream& in, int features);
+
+}  // namespace amorph::cli

@@ -1,0 +1,140 @@
+// Policy: one loaded, verified, immutable transformer network (an actor or a critic).
+//
+// What it is: the contents of a policy file (schemas/policy.fbs) after every check has passed,
+// with the weights repacked for the fastest kernel set this CPU supports. Sessions (session.h)
+// run it; a Policy holds no per-call state.
+//
+// Ownership and lifetime: load_file / load_buffer copy what they need, so the caller's buffer
+// may be freed right after the call. A Policy is handed out as shared_ptr<const Policy>; every
+// Session keeps its policy alive.
+//
+// Cost: loading allocates (a copy of the file plus the packed weights, about 2x the file size)
+// and reads every byte once for the checksum. Nothing here is real-time safe; do it at start-up.
+//
+// Thread safety: a loaded Policy is immutable and may be shared by any number of threads.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <span>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "amorph/status.h"
+
+namespace amorph {
+
+// Current file format version written by this program. Readers refuse a larger major.
+inline constexpr uint16_t kFormatMajor = 1;
+inline constexpr uint16_t kFormatMinor = 0;
+
+enum class NormPlacement { kPostNorm, kPreNorm };
+enum class OutputSquash { kIdentity, kTanh };
+
+// The network's shape and options; see schemas/policy.fbs for the exact computation.
+struct NetworkConfig {
+  int features_per_token = 0;       // F: floats per limb token
+  std::string token_layout;         // name of the token contract ("smp-limb-19", ...)
+  int d_model = 0;                  // D
+  int heads = 0;                    // D % heads == 0
+  int ff_dim = 0;                   // FF
+  int layers = 0;
+  int outputs_per_token = 0;        // O
+  float encoder_scale = 1.0f;       // sqrt(D) in the paper
+  NormPlacement norm_placement = NormPlacement::kPostNorm;
+  bool final_norm = false;
+  bool condition_decoder = false;   // decoder input is concat(h, token): D + F wide
+  OutputSquash output_squash = OutputSquash::kIdentity;
+  float output_scale = 1.0f;
+  float layer_norm_eps = 1e-5f;
+
+  int decoder_inputs() const { return d_model + (condition_decoder ? features_per_token : 0); }
+  // Multiply-adds x 2 for one call on n tokens in one robot (the GFLOP/s numerator).
+  double flops(int n_tokens) const;
+  int64_t parameter_count() const;
+};
+
+struct PolicyMetadata {
+  std::string role;                 // "actor" or "critic"
+  std::vector<std::string> trained_on;
+  uint64_t training_steps = 0;
+  std::string created_utc;
+  std::string program_version;
+  std::string notes;
+};
+
+// A named tensor as stored in the file: row-major float32.
+struct TensorView {
+  std::string name;
+  std::vector<uint32_t> shape;
+  std::span<const float> data;
+};
+
+class Policy;
+
+// The outcome of loading: a policy, or an error and a message saying what is wrong.
+struct LoadResult {
+  std::shared_ptr<const Policy> policy;  // null on failure
+  LoadError error = LoadError::kNone;
+  std::string message;
+  bool ok() const { return policy != nullptr; }
+};
+
+// Internal: the weights laid out for the chosen kernel set (runtime/src/).
+struct PackedWeights;
+
+// Which kernel set packs and runs the weights. kAuto picks the fastest this CPU supports, unless
+// the environment variable AMORPH_KERNELS names one ("reference", "avx2", "avx512").
+// Every set gives the same results to float rounding (tests/runtime/kernels_test.cpp).
+enum class KernelChoice { kAuto, kReference, kAvx2, kAvx512 };
+
+struct LoadOptions {
+  KernelChoice kernels = KernelChoice::kAuto;
+};
+
+class Policy {
+ public:
+  // Reads and verifies a policy file.
+  static LoadResult load_file(const std::string& path, const LoadOptions& options = {});
+  // Verifies a policy held in memory; the bytes are copied.
+  static LoadResult load_buffer(const void* data, size_t size, const LoadOptions& options = {});
+
+  const NetworkConfig& config() const { return config_; }
+  const PolicyMetadata& metadata() const { return metadata_; }
+  uint16_t format_major() const { return format_major_; }
+  uint16_t format_minor() const { return format_minor_; }
+  uint32_t weights_crc32() const { return weights_crc32_; }
+  size_t file_size() const { return file_size_; }
+  // Every tensor, in file order, viewing this Policy's copy of the file.
+  const std::vector<TensorView>& tensors() const { return tensors_; }
+  // The tensor of that name, or null.
+  const TensorView* find_tensor(std::string_view name) const;
+  // The kernel set the weights were packed for ("avx512", "avx2", "reference").
+  const char* kernel_name() const;
+
+  const PackedWeights& packed() const { return *packed_; }
+
+  ~Policy();
+  Policy(const Policy&) = delete;
+  Policy& operator=(const Policy&) = delete;
+
+ private:
+  Policy();
+  friend struct PolicyLoader;
+
+  NetworkConfig config_;
+  PolicyMetadata metadata_;
+  uint16_t format_major_ = 0, format_minor_ = 0;
+  uint32_t weights_crc32_ = 0;
+  size_t file_size_ = 0;
+  std::unique_ptr<float[], void (*)(float*)> file_copy_;  // 64-byte aligned copy of the file
+  std::vector<TensorView> tensors_;
+  std::unique_ptr<PackedWeights> packed_;
+};
+
+// CRC-32 (IEEE 802.3 polynomial, reflected, as zlib.crc32); `crc` chains calls (start at 0).
+uint32_t crc32(const void* data, size_t size, uint32_t crc = 0) noexcept;
+
+}  // namespace amorph

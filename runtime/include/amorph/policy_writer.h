@@ -1,0 +1,36 @@
+// Writing policy files: the one place the flatbuffer is built in C++ (the trainer's export, the
+// tests, the tools). tools/torch_to_amorph.py is the Python twin.
+//
+// Cost: allocates; not real-time safe. Thread-safe (no shared state).
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "amorph/policy.h"
+
+namespace amorph {
+
+// A tensor to write: row-major float32 data whose length is the product of `shape`.
+struct TensorData {
+  std::string name;
+  std::vector<uint32_t> shape;
+  std::vector<float> data;
+};
+
+// The tensor names and shapes a configuration requires, in the canonical order
+// (schemas/policy.fbs lists them). Data vectors are empty.
+std::vector<TensorData> expected_tensors(const NetworkConfig& config);
+
+// Serialises a policy: every tensor 64-byte aligned, the CRC-32 over the tensors' data in the
+// order given. Does not validate; Policy::load_buffer on the result does.
+std::vector<uint8_t> serialize_policy(const NetworkConfig& config, const PolicyMetadata& metadata,
+                                      const std::vector<TensorData>& tensors);
+
+// Writes serialize_policy's bytes atomically (a temporary file, then rename). Returns false and
+// fills `error` on failure.
+bool write_policy_file(const std::string& path, const std::vector<uint8_t>& bytes,
+                       std::string* error);
+
+}  // namespace amorph

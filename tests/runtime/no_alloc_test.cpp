@@ -1,0 +1,129 @@
+// Proof that the hot path allocates nothing: a counting allocator (operator new and, outside the
+// RealtimeSanitizer build, malloc and friends) armed around act() / act_batch() for every limb
+// count, the batched path, and the attention output.
+#include <dlfcn.h>
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <cstdlib>
+#include <new>
+
+#include "amorph/session.h"
+#include "support/kernel_names.h"
+#include "support/random_policy.h"
+
+namespace {
+std::atomic<bool> g_armed{false};
+std::atomic<long> g_allocations{0};
+void note_allocation() {
+  if (g_armed.load(std::memory_order_relaxed)) g_allocations.fetch_add(1);
+}
+}  // namespace
+
+#ifndef AMORPH_RTSAN
+// Interpose the C allocator: glibc lets the executable define these; __libc_* are the real ones.
+extern "C" {
+void* __libc_malloc(size_t);
+void* __libc_calloc(size_t, size_t);
+void* __libc_realloc(void*, size_t);
+void* __libc_memalign(size_t, size_t);
+void __libc_free(void*);
+void* malloc(size_t n) { note_allocation(); return __libc_malloc(n); }
+void* calloc(size_t a, size_t b) { note_allocation(); return __libc_calloc(a, b); }
+void* realloc(void* p, size_t n) { note_allocation(); return __libc_realloc(p, n); }
+void free(void* p) { __libc_free(p); }
+void* aligned_alloc(size_t al, size_t n) { note_allocation(); return __libc_memalign(al, n); }
+void* memalign(size_t al, size_t n) { note_allocation(); return __libc_memalign(al, n); }
+int posix_memalign(void** out, size_t al, size_t n) {
+  note_allocation();
+  *out = __libc_memalign(al, n);
+  return *out ? 0 : 12;
+}
+}
+#endif
+
+void* operator new(size_t n) {
+  note_allocation();
+  if (void* p = std::malloc(n ? n : 1)) return p;
+  throw std::bad_alloc();
+}
+void* operator new[](size_t n) { return operator new(n); }
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete[](void* p) noexcept { std::free(p); }
+void operator delete(void* p, size_t) noexcept { std::free(p); }
+void operator delete[](void* p, size_t) noexcept { std::free(p); }
+
+namespace amorph {
+namespace {
+
+struct Armed {
+  Armed() { g_allocations = 0; g_armed = true; }
+  ~Armed() { g_armed = false; }
+  long count() const { return g_allocations.load(); }
+};
+
+std::shared_ptr<const Policy> paper_policy(KernelChoice kernels) {
+  auto bytes = testing::random_policy_bytes(testing::paper_actor_config(), 1);
+  LoadOptions o;
+  o.kernels = kernels;
+  auto r = Policy::load_buffer(bytes.data(), bytes.size(), o);
+  return r.policy;
+}
+
+TEST(NoAlloc, CountingHookSeesAllocations) {
+  // The hook itself must work, or the tests below prove nothing.
+  Armed armed;
+  void* p = std::malloc(16);
+  std::free(p);
+  int* q = new int(3);
+  asm volatile("" : : "r"(p), "r"(q) : "memory");  // keep the compiler from eliding the pair
+  delete q;
+#ifndef AMORPH_RTSAN
+  EXPECT_GE(armed.count(), 2);
+#else
+  EXPECT_GE(armed.count(), 1);
+#endif
+}
+
+class NoAllocKernels : public ::testing::TestWithParam<KernelChoice> {};
+
+TEST_P(NoAllocKernels, ActEveryLimbCountAllocatesNothing) {
+  auto policy = paper_policy(GetParam());
+  if (!policy) GTEST_SKIP() << "kernel set not available on this CPU";
+  const int max_limbs = 40;
+  auto s = Session::create(policy, max_limbs, 8);
+  ASSERT_TRUE(s.ok());
+  auto tokens = testing::random_tokens(max_limbs * 8, 19, 3);
+  std::vector<float> actions(max_limbs * 8);
+  std::vector<float> attention(3 * 2 * max_limbs * max_limbs * 8);
+  for (int n = 1; n <= max_limbs; ++n) {
+    Armed armed;
+    ASSERT_EQ(s.session->act(tokens.data(), n, actions.data()), ActStatus::kOk);
+    ASSERT_EQ(s.session->act(tokens.data(), n, actions.data(), attention.data()), ActStatus::kOk);
+    EXPECT_EQ(armed.count(), 0) << "act() allocated at n_limbs " << n;
+  }
+  const int limbs[8] = {40, 1, 7, 13, 4, 20, 9, 32};
+  {
+    Armed armed;
+    ASSERT_EQ(s.session->act_batch(tokens.data(), limbs, 8, actions.data()), ActStatus::kOk);
+    ASSERT_EQ(s.session->act_batch(tokens.data(), limbs, 8, actions.data(), attention.data()),
+              ActStatus::kOk);
+    EXPECT_EQ(armed.count(), 0) << "act_batch() allocated";
+  }
+  {
+    // The error paths too.
+    Armed armed;
+    tokens[0] = NAN;
+    EXPECT_EQ(s.session->act(tokens.data(), 5, actions.data()), ActStatus::kNonFiniteInput);
+    EXPECT_EQ(s.session->act(tokens.data(), max_limbs + 1, actions.data()),
+              ActStatus::kTooManyLimbs);
+    EXPECT_EQ(armed.count(), 0);
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(AllKernels, NoAllocKernels,
+                         testing::kAllKernelChoices,
+                         testing::kernel_choice_name);
+
+}  // namespace
+}  // namespace amorph

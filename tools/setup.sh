@@ -1,0 +1,28 @@
+#!/usr/bin/env bash
+# Installs what amorph needs from Debian's packages, skipping what is already there. Idempotent.
+#   tools/setup.sh            everything: build, tests, PyTorch reference, RealtimeSanitizer
+#   tools/setup.sh --build    only what building and running amorph needs
+set -euo pipefail
+build_pkgs=(cmake ninja-build g++ pkg-config libmujoco-dev libeigen3-dev liblcm-dev liblcm-bin
+            libflatbuffers-dev flatbuffers-compiler flatbuffers-compiler-dev
+            libgtest-dev libgmock-dev libbenchmark-dev iproute2 util-linux)
+test_pkgs=(python3-torch python3-flatbuffers python3-numpy libopenblas0-pthread
+           clang-22 libclang-rt-22-dev)
+pkgs=("${build_pkgs[@]}")
+[[ "${1:-}" == "--build" ]] || pkgs+=("${test_pkgs[@]}")
+
+missing=()
+for p in "${pkgs[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if ((${#missing[@]} == 0)); then
+  echo "setup: all ${#pkgs[@]} packages present"
+  exit 0
+fi
+echo "setup: installing ${missing[*]}"
+SUDO=""
+[[ $(id -u) -eq 0 ]] || SUDO="sudo"
+export DEBIAN_FRONTEND=noninteractive
+$SUDO apt-get update -qq
+$SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+echo "setup: done"
