@@ -37,8 +37,6 @@ find_package(FlatBuffers 2.0 REQUIRED)
 
 set(AMORPH_GENERATED_DIR ${CMAKE_BINARY_DIR}/generated)
 
-add_subdirectory(schemas)
-add_subdirectory(runtime)
 if(AMORPH_BUILD_SIM)
   find_package(mujoco 2.2 REQUIRED)
   # Debian's mujoco target lists /usr/include/libqhull_r/, which does not exist.
@@ -55,6 +53,8 @@ if(AMORPH_BUILD_LCM)
   set_target_properties(lcm::lcm PROPERTIES IMPORTED_LOCATION ${LCM_LIBRARY}
                         INTERFACE_INCLUDE_DIRECTORIES ${LCM_INCLUDE_DIR})
 endif()
+add_subdirectory(schemas)
+add_subdirectory(runtime)
 if(AMORPH_BUILD_SIM)
   add_subdirectory(sim_bridge)
 endif()

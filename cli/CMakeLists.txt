@@ -1,4 +1,5 @@
-# The `amorph` command-line program.
+# The `amorph` command-line program. Each part adds its subcommands (cmd_<name>.cpp) when that
+# part is built; main.cpp lists them under the matching AMORPH_HAVE_<PART> macro.
 configure_file(version.h.in ${AMORPH_GENERATED_DIR}/version.h @ONLY)
 add_library(amorph_cli_args STATIC args.cpp)
 target_include_directories(amorph_cli_args PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
@@ -6,3 +7,10 @@ target_include_directories(amorph_cli_args PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 add_executable(amorph main.cpp cmd_inspect.cpp cmd_act.cpp cmd_bench.cpp tokens_text.cpp)
 target_include_directories(amorph PRIVATE ${AMORPH_GENERATED_DIR})
 target_link_libraries(amorph PRIVATE amorph_runtime amorph_cli_args)
+
+# sim_bridge commands: morphologies, xml, rollout, render (sim once the LCM bridge exists).
+if(TARGET amorph_sim)
+  target_sources(amorph PRIVATE ${AMORPH_CLI_SIM_SOURCES})
+  target_link_libraries(amorph PRIVATE amorph_sim)
+  target_compile_definitions(amorph PRIVATE AMORPH_HAVE_SIM=1)
+endif()
