@@ -8,9 +8,10 @@ add_executable(amorph main.cpp cmd_inspect.cpp cmd_act.cpp cmd_bench.cpp tokens_
 target_include_directories(amorph PRIVATE ${AMORPH_GENERATED_DIR})
 target_link_libraries(amorph PRIVATE amorph_runtime amorph_cli_args)
 
-# sim_bridge commands: morphologies, xml, rollout, render (sim once the LCM bridge exists).
-if(TARGET amorph_sim)
-  target_sources(amorph PRIVATE ${AMORPH_CLI_SIM_SOURCES})
-  target_link_libraries(amorph PRIVATE amorph_sim)
-  target_compile_definitions(amorph PRIVATE AMORPH_HAVE_SIM=1)
-endif()
+# Each part's subcommands, added when the part's library target exists:
+#   if(TARGET amorph_morphology)
+#     target_sources(amorph PRIVATE cmd_morphologies.cpp cmd_xml.cpp)
+#     target_link_libraries(amorph PRIVATE amorph_morphology)
+#     target_compile_definitions(amorph PRIVATE AMORPH_HAVE_MORPHOLOGY=1)
+#   endif()
+# and main.cpp lists the commands under #ifdef AMORPH_HAVE_MORPHOLOGY.

@@ -14,8 +14,6 @@ const Command kCommands[] = {
     {"act", "run a policy on tokens from a file or stdin, one action per limb out", run_act},
     {"bench", "measure act() latency (p50/p99/p99.9/max) and GFLOP/s on a pinned thread",
      run_bench},
-#ifdef AMORPH_HAVE_SIM
-#endif
 };
 
 void print_usage(FILE* out) {
