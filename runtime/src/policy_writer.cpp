@@ -46,6 +46,7 @@ std::vector<TensorData> expected_tensors(const NetworkConfig& c) {
 std::vector<uint8_t> serialize_policy(const NetworkConfig& c, const PolicyMetadata& m,
                                       const std::vector<TensorData>& tensors) {
   flatbuffers::FlatBufferBuilder fbb(1 << 20);
+  fbb.ForceDefaults(true);  // every field explicit in the file, defaults included
   uint32_t crc = 0;
   std::vector<flatbuffers::Offset<fb::Tensor>> tensor_offsets;
   for (const TensorData& t : tensors) {

@@ -4,3 +4,4 @@ if(AMORPH_RTSAN)
   amorph_test(runtime_realtime_sanitizer_test LABEL runtime SOURCES realtime_sanitizer_test.cpp
               LIBS amorph_runtime)
 endif()
+amorph_test(runtime_policy_file_test LABEL runtime SOURCES policy_file_test.cpp LIBS amorph_runtime)

@@ -1,0 +1,306 @@
+// Loading policy files: the round trip, and every way a file can be wrong — each refused with a
+// typed error and a message, never a crash: truncation at every offset, every flipped byte,
+// foreign and random files, bad configurations, missing / extra / misshapen tensors, NaN
+// weights, checksum mismatches, newer format versions.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <fstream>
+#include <random>
+
+#include "amorph/policy.h"
+#include "amorph/policy_writer.h"
+#include "amorph/session.h"
+#include "support/random_policy.h"
+
+namespace amorph {
+namespace {
+
+NetworkConfig small_config() {
+  NetworkConfig c = testing::paper_actor_config();
+  c.d_model = 16;
+  c.heads = 2;
+  c.ff_dim = 24;
+  c.layers = 2;
+  c.encoder_scale = 4.0f;
+  return c;
+}
+
+LoadResult load(const std::vector<uint8_t>& bytes) {
+  return Policy::load_buffer(bytes.data(), bytes.size());
+}
+
+// A minimal flatbuffer field patcher (test-only): overwrites scalar field `field` of the table at
+// `table` (a byte offset), following the vtable as the flatbuffers format defines it.
+uint32_t read_u32(const std::vector<uint8_t>& b, size_t at) {
+  uint32_t v;
+  std::memcpy(&v, b.data() + at, 4);
+  return v;
+}
+size_t field_address(const std::vector<uint8_t>& b, size_t table, int field) {
+  int32_t soffset;
+  std::memcpy(&soffset, b.data() + table, 4);
+  const size_t vtable = table - soffset;
+  uint16_t vt_size, off;
+  std::memcpy(&vt_size, b.data() + vtable, 2);
+  if (4 + 2 * static_cast<size_t>(field) >= vt_size) return 0;
+  std::memcpy(&off, b.data() + vtable + 4 + 2 * field, 2);
+  return off ? table + off : 0;
+}
+size_t root_table(const std::vector<uint8_t>& b) { return read_u32(b, 0); }
+size_t config_table(const std::vector<uint8_t>& b) {
+  size_t at = field_address(b, root_table(b), 2);  // Policy.config
+  return at + read_u32(b, at);
+}
+template <typename T>
+void patch(std::vector<uint8_t>& b, size_t table, int field, T value) {
+  size_t at = field_address(b, table, field);
+  ASSERT_NE(at, 0u) << "field " << field << " is not stored";
+  std::memcpy(b.data() + at, &value, sizeof(T));
+}
+
+TEST(PolicyFile, RoundTripKeepsEverything) {
+  NetworkConfig c = testing::paper_actor_config();
+  c.norm_placement = NormPlacement::kPreNorm;
+  c.output_scale = 0.5f;
+  c.layer_norm_eps = 1e-6f;
+  auto tensors = testing::random_tensors(c, 9);
+  PolicyMetadata m;
+  m.role = "actor";
+  m.trained_on = {"walker_2_main", "walker_7_main"};
+  m.training_steps = 123456789012ull;
+  m.created_utc = "2026-12-13T00:00:00Z";
+  m.program_version = "amorph test";
+  m.notes = "round trip";
+  auto bytes = serialize_policy(c, m, tensors);
+  LoadResult r = load(bytes);
+  ASSERT_TRUE(r.ok()) << r.message;
+  const Policy& p = *r.policy;
+  EXPECT_EQ(p.format_major(), kFormatMajor);
+  EXPECT_EQ(p.config().features_per_token, 19);
+  EXPECT_EQ(p.config().token_layout, "smp-limb-19");
+  EXPECT_EQ(p.config().norm_placement, NormPlacement::kPreNorm);
+  EXPECT_TRUE(p.config().final_norm);
+  EXPECT_TRUE(p.config().condition_decoder);
+  EXPECT_EQ(p.config().output_squash, OutputSquash::kTanh);
+  EXPECT_FLOAT_EQ(p.config().output_scale, 0.5f);
+  EXPECT_FLOAT_EQ(p.config().layer_norm_eps, 1e-6f);
+  EXPECT_FLOAT_EQ(p.config().encoder_scale, std::sqrt(128.0f));
+  EXPECT_EQ(p.metadata().trained_on, m.trained_on);
+  EXPECT_EQ(p.metadata().training_steps, m.training_steps);
+  EXPECT_EQ(p.metadata().notes, m.notes);
+  EXPECT_EQ(p.config().parameter_count(), 400404);  // facts.md 1.4
+  ASSERT_EQ(p.tensors().size(), tensors.size());
+  uint32_t crc = 0;
+  for (size_t i = 0; i < tensors.size(); ++i) {
+    const TensorView& t = p.tensors()[i];
+    EXPECT_EQ(t.name, tensors[i].name);
+    EXPECT_EQ(t.shape, tensors[i].shape);
+    ASSERT_EQ(t.data.size(), tensors[i].data.size());
+    EXPECT_EQ(std::memcmp(t.data.data(), tensors[i].data.data(), t.data.size_bytes()), 0);
+    // Usable in place: 64-byte aligned relative to the buffer start.
+    EXPECT_EQ(reinterpret_cast<uintptr_t>(t.data.data()) % 64, 0u) << t.name;
+    crc = crc32(tensors[i].data.data(), tensors[i].data.size() * 4, crc);
+  }
+  EXPECT_EQ(p.weights_crc32(), crc);
+}
+
+TEST(PolicyFile, Crc32MatchesTheStandardCheckValue) {
+  // The CRC-32/ISO-HDLC check value (zlib.crc32(b"123456789")).
+  EXPECT_EQ(crc32("123456789", 9), 0xCBF43926u);
+  EXPECT_EQ(crc32("6789", 4, crc32("12345", 5)), 0xCBF43926u);
+}
+
+TEST(PolicyFile, TruncationAtEveryOffsetIsRefused) {
+  auto bytes = testing::random_policy_bytes(small_config(), 1);
+  for (size_t n = 0; n < bytes.size(); ++n) {
+    LoadResult r = Policy::load_buffer(bytes.data(), n);
+    ASSERT_FALSE(r.ok()) << "accepted a file truncated to " << n << " of " << bytes.size();
+    ASSERT_FALSE(r.message.empty());
+    ASSERT_NE(r.error, LoadError::kNone);
+  }
+}
+
+TEST(PolicyFile, TruncatedPaperSizedFileIsRefused) {
+  auto bytes = testing::random_policy_bytes(testing::paper_actor_config(), 1);
+  for (size_t n = 0; n < bytes.size(); n += 4099) ASSERT_FALSE(Policy::load_buffer(bytes.data(), n).ok());
+  ASSERT_FALSE(Policy::load_buffer(bytes.data(), bytes.size() - 1).ok());
+}
+
+TEST(PolicyFile, EveryFlippedByteIsRefusedOrHarmless) {
+  const NetworkConfig c = small_config();
+  auto tensors = testing::random_tensors(c, 2);
+  auto bytes = serialize_policy(c, {}, tensors);
+  LoadResult good = load(bytes);
+  ASSERT_TRUE(good.ok());
+  // Where the weights live: a flip there must always be caught (by the checksum).
+  std::vector<bool> is_weight(bytes.size(), false);
+  // Offsets of tensor data within the file: search for each tensor's bytes.
+  for (const TensorData& t : tensors) {
+    const auto* first = reinterpret_cast<const uint8_t*>(t.data.data());
+    auto it = std::search(bytes.begin(), bytes.end(), first, first + t.data.size() * 4);
+    ASSERT_NE(it, bytes.end());
+    std::fill(is_weight.begin() + (it - bytes.begin()),
+              is_weight.begin() + (it - bytes.begin()) + t.data.size() * 4, true);
+  }
+  int refused = 0, accepted = 0;
+  auto tokens = testing::random_tokens(5, 19, 3);
+  std::vector<float> actions(5);
+  for (size_t i = 0; i < bytes.size(); ++i) {
+    for (uint8_t mask : {uint8_t{0x01}, uint8_t{0x80}}) {
+      auto flipped = bytes;
+      flipped[i] ^= mask;
+      LoadResult r = load(flipped);
+      if (!r.ok()) {
+        ++refused;
+        ASSERT_FALSE(r.message.empty());
+        continue;
+      }
+      ++accepted;
+      ASSERT_FALSE(is_weight[i]) << "a flipped weight byte at " << i << " was not detected";
+      // Whatever got through (padding, a metadata string, a harmless config float) still runs.
+      auto s = Session::create(r.policy, 5);
+      ASSERT_TRUE(s.ok());
+      ActStatus st = s.session->act(tokens.data(), 5, actions.data());
+      ASSERT_TRUE(st == ActStatus::kOk || st == ActStatus::kNonFiniteOutput);
+    }
+  }
+  EXPECT_GT(refused, accepted);  // most of the file is weights
+}
+
+TEST(PolicyFile, ForeignAndRandomFilesAreRefused) {
+  std::mt19937 rng(5);
+  for (size_t size : {0, 1, 7, 8, 64, 4096, 100000}) {
+    std::vector<uint8_t> junk(size);
+    for (auto& b : junk) b = static_cast<uint8_t>(rng());
+    LoadResult r = load(junk);
+    EXPECT_FALSE(r.ok());
+    EXPECT_FALSE(r.message.empty());
+  }
+  // Random bytes behind the right identifier must reach the verifier and be refused there.
+  for (int trial = 0; trial < 200; ++trial) {
+    std::vector<uint8_t> junk(64 + rng() % 4096);
+    for (auto& b : junk) b = static_cast<uint8_t>(rng());
+    std::memcpy(junk.data() + 4, "AMPH", 4);
+    LoadResult r = load(junk);
+    EXPECT_FALSE(r.ok());
+    EXPECT_FALSE(r.message.empty());
+  }
+  const char png[] = "\x89PNG\r\n\x1a\n\0\0\0\rIHDR";
+  std::vector<uint8_t> p(png, png + sizeof png);
+  LoadResult r = load(p);
+  EXPECT_EQ(r.error, LoadError::kNotAPolicyFile);
+  EXPECT_NE(r.message.find("not an amorph policy file"), std::string::npos) << r.message;
+  // This test's own executable, a directory, a missing file.
+  EXPECT_EQ(Policy::load_file("/proc/self/exe").error, LoadError::kNotAPolicyFile);
+  EXPECT_FALSE(Policy::load_file("/").ok());
+  LoadResult missing = Policy::load_file("/nonexistent/policy.amorph");
+  EXPECT_EQ(missing.error, LoadError::kFileUnreadable);
+  EXPECT_NE(missing.message.find("/nonexistent/policy.amorph"), std::string::npos);
+}
+
+TEST(PolicyFile, NewerMajorVersionIsRefused) {
+  auto bytes = testing::random_policy_bytes(small_config(), 1);
+  patch<uint16_t>(bytes, root_table(bytes), 0, 2);  // Policy.format_major
+  LoadResult r = load(bytes);
+  EXPECT_EQ(r.error, LoadError::kUnsupportedVersion);
+  EXPECT_NE(r.message.find("2.0"), std::string::npos) << r.message;
+  // A newer minor version is readable.
+  bytes = testing::random_policy_bytes(small_config(), 1);
+  patch<uint16_t>(bytes, root_table(bytes), 1, 7);
+  LoadResult newer_minor = load(bytes);
+  ASSERT_TRUE(newer_minor.ok()) << newer_minor.message;
+  EXPECT_EQ(newer_minor.policy->format_minor(), 7);
+}
+
+TEST(PolicyFile, BadConfigurationsAreRefused) {
+  struct Case {
+    int field;
+    uint32_t value;
+    const char* expect;
+  };
+  // NetworkConfig fields: 0 features, 2 d_model, 3 heads, 4 ff_dim, 5 layers, 6 outputs.
+  const Case cases[] = {{3, 3, "heads"},      {3, 0, "heads"},  {2, 0, "d_model"},
+                        {0, 0, "features"},   {4, 0, "ff_dim"}, {5, 1000, "layers"},
+                        {6, 0, "outputs"},    {2, 99999, "d_model"}};
+  for (const Case& k : cases) {
+    auto bytes = testing::random_policy_bytes(small_config(), 1);
+    patch<uint32_t>(bytes, config_table(bytes), k.field, k.value);
+    LoadResult r = load(bytes);
+    EXPECT_EQ(r.error, LoadError::kBadConfig) << k.expect << ": " << r.message;
+    EXPECT_NE(r.message.find(k.expect), std::string::npos) << r.message;
+  }
+  auto bytes = testing::random_policy_bytes(small_config(), 1);
+  patch<int8_t>(bytes, config_table(bytes), 11, 9);  // output_squash
+  EXPECT_EQ(load(bytes).error, LoadError::kBadConfig);
+  bytes = testing::random_policy_bytes(small_config(), 1);
+  patch<float>(bytes, config_table(bytes), 7, NAN);  // encoder_scale
+  EXPECT_EQ(load(bytes).error, LoadError::kBadConfig);
+  // A consistent change of layers that the tensors do not follow: a missing tensor.
+  bytes = testing::random_policy_bytes(small_config(), 1);
+  patch<uint32_t>(bytes, config_table(bytes), 5, 3);
+  LoadResult r = load(bytes);
+  EXPECT_EQ(r.error, LoadError::kMissingTensor);
+  EXPECT_NE(r.message.find("layers.2."), std::string::npos) << r.message;
+  // Claiming more features than the encoder has: a shape mismatch naming the tensor.
+  bytes = testing::random_policy_bytes(small_config(), 1);
+  patch<uint32_t>(bytes, config_table(bytes), 0, 20);
+  r = load(bytes);
+  EXPECT_EQ(r.error, LoadError::kShapeMismatch);
+  EXPECT_NE(r.message.find("encoder.weight"), std::string::npos) << r.message;
+}
+
+TEST(PolicyFile, TensorSetProblemsAreNamed) {
+  const NetworkConfig c = small_config();
+  auto base = testing::random_tensors(c, 4);
+  auto expect_error = [&](std::vector<TensorData> t, LoadError e, const std::string& needle) {
+    auto bytes = serialize_policy(c, {}, t);
+    LoadResult r = load(bytes);
+    EXPECT_EQ(r.error, e) << r.message;
+    EXPECT_NE(r.message.find(needle), std::string::npos) << r.message;
+  };
+  auto t = base;
+  t.erase(t.begin() + 3);
+  expect_error(t, LoadError::kMissingTensor, base[3].name);
+  t = base;
+  t.push_back({"layers.0.extra", {2}, {1, 2}});
+  expect_error(t, LoadError::kUnexpectedTensor, "layers.0.extra");
+  t = base;
+  t.push_back(base[5]);
+  expect_error(t, LoadError::kUnexpectedTensor, base[5].name);
+  t = base;
+  t[0].shape = {19, 16};  // transposed encoder weight
+  expect_error(t, LoadError::kShapeMismatch, "encoder.weight");
+  t = base;
+  t[1].data.pop_back();  // encoder.bias one float short of its shape
+  expect_error(t, LoadError::kShapeMismatch, "encoder.bias");
+  t = base;
+  t[4].data[7] = NAN;  // the CRC is computed over the NaN, so only the finiteness check sees it
+  expect_error(t, LoadError::kNonFiniteWeight, base[4].name);
+  t = base;
+  t[4].data[7] = INFINITY;
+  expect_error(t, LoadError::kNonFiniteWeight, "element 7");
+}
+
+TEST(PolicyFile, ChecksumMismatchIsDetected) {
+  auto bytes = testing::random_policy_bytes(small_config(), 1);
+  patch<uint32_t>(bytes, root_table(bytes), 4, 0x12345678u);  // weights_crc32
+  LoadResult r = load(bytes);
+  EXPECT_EQ(r.error, LoadError::kChecksumMismatch);
+  EXPECT_NE(r.message.find("12345678"), std::string::npos) << r.message;
+}
+
+TEST(PolicyFile, WriteFileIsAtomicAndReadable) {
+  auto bytes = testing::random_policy_bytes(small_config(), 1);
+  const std::string path = ::testing::TempDir() + "/amorph_write_test.amorph";
+  std::string error;
+  ASSERT_TRUE(write_policy_file(path, bytes, &error)) << error;
+  EXPECT_TRUE(Policy::load_file(path).ok());
+  EXPECT_FALSE(write_policy_file("/nonexistent/dir/x.amorph", bytes, &error));
+  EXPECT_NE(error.find("/nonexistent/dir"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace amorph
