@@ -13,7 +13,7 @@ function(amorph_test name)
 endfunction()
 
 add_subdirectory(runtime)
-foreach(part IN ITEMS sim_bridge trainer cli lcm)
+foreach(part IN ITEMS sim_bridge trainer cli lcm tools)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${part}/CMakeLists.txt)
     add_subdirectory(${part})
   endif()

@@ -1,0 +1,178 @@
+// The amorph program as a user runs it: help on every subcommand, inspect, act (file and stdin,
+// and every kind of bad token input), bench's JSON lines. Runs the built binary.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "amorph/session.h"
+#include "support/random_policy.h"
+#include "support/run_command.h"
+
+namespace amorph {
+namespace {
+
+using testing::run_command;
+
+const std::string kAmorph = AMORPH_BINARY;
+
+class Cli : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = new std::string(::testing::TempDir() + "/amorph_cli_test");
+    std::filesystem::create_directories(*dir_);
+    bytes_ = new std::vector<uint8_t>(
+        amorph::testing::random_policy_bytes(amorph::testing::paper_actor_config(), 3));
+    std::ofstream(policy_path(), std::ios::binary)
+        .write(reinterpret_cast<const char*>(bytes_->data()), bytes_->size());
+  }
+  static std::string policy_path() { return *dir_ + "/actor.amorph"; }
+  static std::string write(const std::string& name, const std::string& text) {
+    std::string path = *dir_ + "/" + name;
+    std::ofstream(path) << text;
+    return path;
+  }
+  static std::string* dir_;
+  static std::vector<uint8_t>* bytes_;
+};
+std::string* Cli::dir_ = nullptr;
+std::vector<uint8_t>* Cli::bytes_ = nullptr;
+
+std::string token_lines(const std::vector<float>& t, int n, int F) {
+  std::ostringstream out;
+  out.precision(9);
+  for (int i = 0; i < n; ++i) {
+    for (int j = 0; j < F; ++j) out << (j ? " " : "") << t[i * F + j];
+    out << "\n";
+  }
+  return out.str();
+}
+
+TEST_F(Cli, HelpForTheProgramAndEverySubcommand) {
+  auto top = run_command(kAmorph + " help");
+  ASSERT_EQ(top.status, 0) << top.output;
+  EXPECT_NE(top.output.find("commands:"), std::string::npos);
+  EXPECT_EQ(run_command(kAmorph).status, 2);
+  auto unknown = run_command(kAmorph + " frobnicate");
+  EXPECT_EQ(unknown.status, 2);
+  EXPECT_NE(unknown.output.find("unknown command 'frobnicate'"), std::string::npos);
+  // Every command listed answers --help with its usage.
+  std::istringstream lines(top.output.substr(top.output.find("commands:")));
+  std::string line;
+  std::getline(lines, line);
+  int commands = 0;
+  while (std::getline(lines, line)) {
+    std::istringstream words(line);
+    std::string name;
+    if (!(words >> name)) continue;
+    ++commands;
+    auto help = run_command(kAmorph + " " + name + " --help");
+    EXPECT_EQ(help.status, 0) << name << ": " << help.output;
+    EXPECT_NE(help.output.find("usage: amorph " + name), std::string::npos) << help.output;
+    auto bogus = run_command(kAmorph + " " + name + " --no-such-option");
+    EXPECT_EQ(bogus.status, 2) << name;
+    EXPECT_NE(bogus.output.find("unknown option '--no-such-option'"), std::string::npos)
+        << name << ": " << bogus.output;
+  }
+  EXPECT_GE(commands, 3);
+}
+
+TEST_F(Cli, InspectPrintsTheFileAndRefusesCorruptOnes) {
+  auto text = run_command(kAmorph + " inspect " + policy_path());
+  ASSERT_EQ(text.status, 0) << text.output;
+  EXPECT_NE(text.output.find("d_model 128, heads 2, ff 256, layers 3"), std::string::npos);
+  EXPECT_NE(text.output.find("layers.2.linear2_weight"), std::string::npos);
+  EXPECT_NE(text.output.find("400404"), std::string::npos);
+  auto json = run_command(kAmorph + " inspect --json " + policy_path() +
+                          " | /usr/bin/python3 -c 'import json,sys; d=json.load(sys.stdin); "
+                          "print(d[\"config\"][\"d_model\"], len(d[\"tensors\"]), "
+                          "d[\"metadata\"][\"role\"])'");
+  EXPECT_EQ(json.status, 0) << json.output;
+  EXPECT_EQ(json.output, "128 42 actor\n");
+  auto corrupt = *bytes_;
+  corrupt[corrupt.size() / 2] ^= 0xFF;
+  const std::string bad = *dir_ + "/corrupt.amorph";
+  std::ofstream(bad, std::ios::binary).write(reinterpret_cast<const char*>(corrupt.data()), corrupt.size());
+  auto refused = run_command(kAmorph + " inspect " + bad);
+  EXPECT_EQ(refused.status, 1);
+  EXPECT_NE(refused.output.find("checksum"), std::string::npos) << refused.output;
+  EXPECT_EQ(run_command(kAmorph + " inspect").status, 2);
+}
+
+TEST_F(Cli, ActMatchesTheRuntimeFromFileAndStdin) {
+  const int n = 7;
+  auto tokens = amorph::testing::random_tokens(n, 19, 11);
+  const std::string path = write("tokens.txt", "# seven limbs\n\n" + token_lines(tokens, n, 19));
+  LoadResult r = Policy::load_buffer(bytes_->data(), bytes_->size());
+  auto s = Session::create(r.policy, n);
+  // The text round trip rounds tokens to 9 significant digits: feed the runtime the same.
+  std::vector<float> parsed;
+  std::istringstream in(token_lines(tokens, n, 19));
+  for (float v; in >> v;) parsed.push_back(v);
+  std::vector<float> expected(n);
+  ASSERT_EQ(s.session->act(parsed.data(), n, expected.data()), ActStatus::kOk);
+  for (const std::string& cmd : {kAmorph + " act --policy " + policy_path() + " --tokens " + path,
+                                 "cat " + path + " | " + kAmorph + " act --policy " +
+                                     policy_path() + " --tokens -"}) {
+    auto out = run_command(cmd);
+    ASSERT_EQ(out.status, 0) << out.output;
+    std::istringstream lines(out.output);
+    std::vector<float> got;
+    for (float v; lines >> v;) got.push_back(v);
+    ASSERT_EQ(got.size(), expected.size()) << out.output;
+    for (int i = 0; i < n; ++i) EXPECT_NEAR(got[i], expected[i], 1e-8) << cmd;
+  }
+}
+
+TEST_F(Cli, ActRefusesBadTokens) {
+  auto tokens = amorph::testing::random_tokens(3, 19, 1);
+  std::string good = token_lines(tokens, 3, 19);
+  std::string short_line = good.substr(0, good.rfind(' ', good.size() - 2)) + "\n";
+  struct Case {
+    std::string name, text, expect;
+  };
+  const Case cases[] = {
+      {"short", short_line, "line 3: expected 19 numbers (one limb's token), got 18"},
+      {"word", "1 2 x" + std::string(16 * 2, ' ') + "\n", "'x' is not a number"},
+      {"nan", std::string("nan") + good.substr(good.find(' ')), "line 1: 'nan' is not a finite"},
+      {"inf", std::string("-inf") + good.substr(good.find(' ')), "is not a finite"},
+      {"huge", std::string("1e60") + good.substr(good.find(' ')), "out of range"},
+      {"empty", "", "no tokens"},
+      {"comments_only", "# nothing\n\n", "no tokens"},
+  };
+  for (const Case& c : cases) {
+    const std::string path = write(c.name + ".txt", c.text);
+    auto out = run_command(kAmorph + " act --policy " + policy_path() + " --tokens " + path);
+    EXPECT_EQ(out.status, 1) << c.name << ": " << out.output;
+    EXPECT_NE(out.output.find(c.expect), std::string::npos) << c.name << ": " << out.output;
+  }
+  auto missing = run_command(kAmorph + " act --policy " + policy_path() + " --tokens /nonexistent");
+  EXPECT_EQ(missing.status, 1);
+  EXPECT_NE(missing.output.find("cannot open tokens file '/nonexistent'"), std::string::npos);
+  auto no_policy = run_command(kAmorph + " act --policy /nonexistent.amorph --tokens -");
+  EXPECT_EQ(no_policy.status, 1);
+  EXPECT_NE(no_policy.output.find("cannot open '/nonexistent.amorph'"), std::string::npos);
+  auto no_args = run_command(kAmorph + " act");
+  EXPECT_EQ(no_args.status, 2);
+  EXPECT_NE(no_args.output.find("missing required option --policy"), std::string::npos);
+}
+
+TEST_F(Cli, BenchWritesOneJsonLinePerCase) {
+  auto out = run_command(kAmorph + " bench --policy " + policy_path() +
+                         " --limbs 2,5 --calls 50 --warmup 5 --json --cpu -1"
+                         " | /usr/bin/python3 -c 'import json,sys\n"
+                         "for l in sys.stdin:\n"
+                         "  d=json.loads(l); k=[\"limbs\",\"robots\",\"p50_us\",\"p99_us\",\"p999_us\",\"max_us\",\"gflops\"]\n"
+                         "  assert all(x in d for x in k), d\n"
+                         "  assert 0 < d[\"p50_us\"] <= d[\"p99_us\"] <= d[\"p999_us\"] <= d[\"max_us\"], d\n"
+                         "  print(d[\"limbs\"], d[\"robots\"])'");
+  EXPECT_EQ(out.status, 0) << out.output;
+  EXPECT_EQ(out.output, "2 1\n5 1\n");
+  auto bad = run_command(kAmorph + " bench --policy " + policy_path() + " --limbs 3,x");
+  EXPECT_EQ(bad.status, 2);
+  EXPECT_NE(bad.output.find("--limbs expects comma-separated integers"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace amorph
