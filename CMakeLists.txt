@@ -62,6 +62,7 @@ if(AMORPH_BUILD_TRAINER AND AMORPH_BUILD_SIM AND EXISTS ${CMAKE_SOURCE_DIR}/trai
   add_subdirectory(trainer)
 endif()
 add_subdirectory(cli)
+add_subdirectory(examples)
 if(AMORPH_BUILD_TESTS)
   enable_testing()
   find_package(GTest REQUIRED)
