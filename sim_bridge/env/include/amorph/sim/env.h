@@ -2,11 +2,28 @@
 //
 // What it is for: the trainer's collection loop and the LCM bridge step robots through it. It
 // owns an mjModel and an mjData; tokens follow facts.md 3.1 (19 features per limb, 21 for the
-// NerveNet walkers), actions are one per limb with the torso's ignored (facts.md 3.3).
+// NerveNet walkers), actions are one per limb with the torso's ignored (facts.md 3.3), reward,
+// termination, reset noise and the time limit follow the Morphology's TaskRules (facts.md 4.7).
 //
-// Determinism: the same morphology, seed and actions give the same trajectory bit for bit.
-// Cost: create() compiles the MJCF (milliseconds, allocates); reset/step/observe allocate nothing.
+// Token layout, per limb (limbs() rows of features_per_limb() floats, torso first, XML pre-order):
+//   [0..3)   xpos     body frame origin in the world [m], x taken relative to the torso's x
+//   [3..6)   xvelp    linear velocity of the body frame origin, world frame [m/s], clipped to ±10
+//   [6..9)   xvelr    angular velocity, world frame [rad/s], not clipped
+//   [9..12)  expmap   world orientation as axis * angle, angle in [0, pi] [rad]
+//   [12..12+S) type   limb-type one-hot, S = morphology.type_slots (4, or 6 for NerveNet)
+//   [12+S]   angle    (q - lo) / (hi - lo) with q, lo, hi the limb joint's angle and range [deg]
+//   [13+S..15+S) range ((180 + lo) / 360, (180 + hi) / 360)
+//   The torso's angle and range are 0. docs/sim_bridge.md says how each field is computed and
+//   which reference quirks are kept.
+//
+// Determinism: the same morphology, seed, options and actions give the same trajectory bit for
+// bit (the env's own Rng, rng.h; MuJoCo is deterministic on one machine).
+// Cost: create() compiles the MJCF (milliseconds, allocates). reset/step/observe/healthy allocate
+// nothing, take no locks and make no system calls (tests/sim_bridge/env_no_alloc_test.cpp), except
+// that MuJoCo's own warning handler prints when the simulation goes unstable (StepStatus).
 // Thread safety: one Env per thread; independent Envs may run in parallel.
+// Errors: create() checks the MJCF and returns a message naming the body, joint or actuator at
+// fault; nothing after create() throws. step() reports data-dependent trouble in StepResult.
 #pragma once
 
 #include <cstdint>
@@ -14,6 +31,7 @@
 #include <string>
 #include <vector>
 
+#include "amorph/realtime.h"
 #include "amorph/sim/morphology.h"
 
 struct mjModel_;
@@ -23,15 +41,34 @@ namespace amorph::sim {
 
 // Departures from the reference, each off by default (the reference's behaviour).
 struct EnvOptions {
-  // The reference matches humanoid limb types against joint names, so every humanoid limb gets
-  // an all-zero type vector. true: torso/thigh/shin/upper_arm/lower_arm get slots instead.
+  // The reference matches humanoid limb types against body names with the strings 'hip',
+  // 'knee', 'shoulder' and 'elbow', which are joint names, so every humanoid limb (torso
+  // included) gets an all-zero type vector. true: those rules are matched against the limb's
+  // joint name, as the reference evidently meant: thigh (hip) e0, shin (knee) e1, upper arm
+  // (shoulder) e2, lower arm (elbow) e3; the torso (abdomen joints) keeps zeros.
   bool fixed_humanoid_limb_types = false;
+  // The reference (mujoco-py after gym's do_simulation) reads body positions, orientations and
+  // Jacobians as mj_step left them: computed in the last substep's forward pass, i.e. from the
+  // state one substep before the end (Euler) or RK4's last stage, combined with the current
+  // qpos and qvel. true: recompute kinematics after the last substep so every token field
+  // describes the state after the step (costs one mj_kinematics + mj_comPos per step).
+  bool recompute_kinematics_after_step = false;
 };
+
+enum class StepStatus : int {
+  kOk = 0,
+  kNonFiniteAction,  // a NaN or infinity among the actions: nothing was simulated
+  kUnstable,         // MuJoCo raised a warning (NaN/huge state, which it resets, or a full
+                     // buffer): the episode is terminated and the reward is 0 (mujoco-py raised
+                     // an exception here)
+};
+const char* to_string(StepStatus status) noexcept;
 
 struct StepResult {
   double reward = 0;
   bool terminated = false;  // unhealthy: the episode ends and the value is not bootstrapped
   bool truncated = false;   // the time limit: the episode ends but is not terminal
+  StepStatus status = StepStatus::kOk;
   bool done() const { return terminated || truncated; }
 };
 
@@ -44,25 +81,37 @@ struct EnvResult {
 
 class Env {
  public:
+  // Compiles the morphology's MJCF, checks it and resets once (the env is ready to step).
+  // The Env keeps its own copy of the morphology.
   static EnvResult create(const Morphology& morphology, uint64_t seed,
                           const EnvOptions& options = {});
 
   int limbs() const;                             // bodies except the world, torso first
   int features_per_limb() const;                 // 19 or 21
+  const char* token_layout() const;              // "smp-limb-19" or "nervenet-limb-21"
   const std::vector<std::string>& limb_names() const;
   const std::vector<int>& parents() const;       // -1 for the torso
   const Morphology& morphology() const;
-  double dt() const;                             // timestep * frame_skip
+  const EnvOptions& options() const;
+  double dt() const;                             // timestep * frame_skip [s]
+  // The limb-type slot of each limb (-1: the all-zero vector), as the tokens carry it.
+  const std::vector<int>& limb_type_slots() const;
 
-  // A new episode: the initial state plus reset noise from the env's random stream.
-  void reset();
-  // Applies actions (limbs() values, the torso's ignored, clipped to the control range), steps
-  // frame_skip times, scores and checks termination and the time limit.
-  StepResult step(const float* actions);
-  // Writes the current tokens (limbs() x features_per_limb()).
-  void observe(float* tokens) const;
+  // A new episode: MuJoCo's initial state plus reset noise from the env's random stream
+  // (facts.md 3.2), then mj_forward.
+  void reset() noexcept AMORPH_NONBLOCKING;
+  // Applies actions (limbs() values: the torso's ignored, the others clipped to their motor's
+  // control range), steps frame_skip times, scores and checks termination and the time limit.
+  // The reward's control cost sums the clipped actions of the actuated limbs. Stepping on after
+  // done() continues the physics; call reset() to start a new episode.
+  StepResult step(const float* actions) noexcept AMORPH_NONBLOCKING;  // actions: (limbs())
+  // Writes the current tokens: (limbs() x features_per_limb()), row-major.
+  void observe(float* tokens) const noexcept AMORPH_NONBLOCKING;
+  // Whether the current state satisfies the task's health rules (true for the cheetahs).
+  bool healthy() const noexcept AMORPH_NONBLOCKING;
 
   int episode_steps() const;                     // steps since reset
+  double x() const;                              // qpos[0], the torso's forward position [m]
   const mjModel_* model() const;
   const mjData_* data() const;
   mjData_* mutable_data();                       // for tests that place the robot in a state
