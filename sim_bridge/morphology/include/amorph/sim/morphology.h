@@ -4,10 +4,16 @@
 // (walker, cheetah, humanoid_2d, hopper, the five NerveNet walkers), their named variants (which
 // limbs a variant keeps is one line of configuration), the suites with the paper's training and
 // zero-shot test lists, and per variant the reward / termination / reset rules and the limb-type
-// vocabulary of its tokens (../shared/reference/facts.md sections 3 and 4).
+// vocabulary of its tokens (../shared/reference/facts.md sections 3 and 4). docs/morphologies.md
+// lists the families, their limbs, the suites, and where we had to choose what facts.md leaves
+// open.
 //
-// Cost: generating a morphology builds a string (allocates). Not real-time; thread-safe (no
-// shared mutable state). No MuJoCo dependency: the env part compiles the MJCF.
+// Ownership: every function returns values (a Morphology owns its MJCF text); nothing refers to
+// internal storage.
+// Cost: generating a morphology builds a string (allocates, tens of microseconds). Not real-time;
+// thread-safe (no shared mutable state). No MuJoCo dependency: the env part compiles the MJCF.
+// Failure: lookups return nullopt; the functions that take `error` set it to a message that names
+// what is wrong (the unknown limb and the valid ones, the unreadable path and why).
 #pragma once
 
 #include <optional>
@@ -29,7 +35,9 @@ enum class Family {
   kCustom,  // a user's MJCF file: generic rules (see load_morphology_file)
 };
 
+// "walker", "cheetah", "humanoid_2d", "hopper", "nervenet_ostrich", ..., "custom".
 const char* to_string(Family family);
+std::optional<Family> family_from_string(const std::string& name);
 
 // Noise added to the initial state at every reset (facts.md 3.2).
 enum class ResetNoise {
@@ -40,7 +48,7 @@ enum class ResetNoise {
 // A site whose world z must stay above a height for the robot to stay healthy (NerveNet).
 struct SiteHeightCheck {
   std::string site;
-  double min_z = 0;
+  double min_z = 0;                    // [m], exclusive
 };
 
 // How a step is scored and when an episode ends (facts.md 4.7). height = qpos[1] (rootz),
@@ -51,8 +59,8 @@ struct TaskRules {
   double ctrl_cost = 1e-3;
   bool terminates = true;              // false: done is never set (the cheetahs)
   // Healthy while every enabled check holds; unset optionals are not checked.
-  std::optional<double> min_height, max_height;  // exclusive bounds on qpos[1]
-  std::optional<double> max_abs_angle;           // |qpos[2]| < this
+  std::optional<double> min_height, max_height;  // exclusive bounds on qpos[1] [m]
+  std::optional<double> max_abs_angle;           // |qpos[2]| < this [rad]
   bool require_finite_bounded_state = false;     // finite, |qpos[2:]| and |qvel| < 100
   std::vector<SiteHeightCheck> site_heights;
   int max_episode_steps = 1000;        // TimeLimit: a timeout truncates, it does not terminate
@@ -66,14 +74,23 @@ struct LimbTypeRule {
 };
 
 struct Morphology {
-  std::string name;                    // "walker_7_main", or the file path for a custom MJCF
+  std::string name;                    // "walker_7_main", the file path, or "walker:left1,right1"
   Family family = Family::kCustom;
   std::string mjcf;                    // the complete MJCF document
+  std::string source_path;             // a user's file: compile from here so relative
+                                       // <include>s and meshes resolve; empty when generated
   int type_slots = 4;                  // one-hot width: 4 (SMP) or 6 (NerveNet); features = 15 + slots
-  std::vector<LimbTypeRule> limb_types;
+  std::vector<LimbTypeRule> limb_types;  // the reference's rules, quirks included
+  // What the reference's rules meant where they match no body (humanoid_2d: the joint names it
+  // tests are mapped to the bodies that carry them; NerveNet cheetahs: leg_k and headbody).
+  // Empty when limb_types already work. For EnvOptions::fixed_humanoid_limb_types.
+  std::vector<LimbTypeRule> intended_limb_types;
   TaskRules rules;
   ResetNoise reset_noise = ResetNoise::kUniform;
   int frame_skip = 4;
+  // SMP treats walker_*_flipped specially (parents[0] = -2: the root's child-slot order is
+  // reversed, facts.md 3.4); its MJCF is the main variant's, so only this flag tells them apart.
+  bool smp_flipped = false;
   // Filled from the generated MJCF: bodies in XML pre-order, torso first, and their parents (-1
   // for the torso). The env checks these against what MuJoCo compiles.
   std::vector<std::string> limb_names;
@@ -84,24 +101,41 @@ struct Morphology {
 
 // The named morphology (one of the 38 SMP variants or the 5 NerveNet walkers), or nullopt.
 std::optional<Morphology> find_morphology(const std::string& name);
-// Every named morphology, in a stable order.
+// Every named morphology, in a stable order (walkers, cheetahs, humanoids, hoppers, NerveNet).
 std::vector<std::string> morphology_names();
+// The named morphology closest to `name` by edit distance, for "did you mean" messages.
+std::string closest_morphology_name(const std::string& name);
+
+// A new variant from one line of configuration: the family's full model keeping only `limbs`
+// (any order, the torso always kept); for the hopper family `limbs` is the leg chain from the hip
+// down: "thigh", any shank segments, "foot". Task rules are the family's full-model ones (the
+// reference's lowered thresholds belong to its named variants). Fails with a message naming the
+// unknown limb and the valid ones, or the kept limb whose parent is missing.
+std::optional<Morphology> make_morphology(Family family, const std::vector<std::string>& limbs,
+                                          std::string* error);
+// The limbs of a family's full model, pre-order, torso excluded (hopper: hopper_4's chain).
+std::vector<std::string> family_limbs(Family family);
 
 // A user's MJCF file: family rules guessed from nothing; walker-like generic rules unless
 // `like` names a family to borrow rules and limb types from. Returns nullopt and sets `error`
-// when the file cannot be read.
+// when the file cannot be read or its body tree is unusable (no single torso, unnamed bodies).
 std::optional<Morphology> load_morphology_file(const std::string& path, std::string* error,
                                                std::optional<Family> like = std::nullopt);
 
-// A name or a path: a path is anything containing '/' or ending in ".xml".
+// A name, a path, or a one-line variant: a path is anything containing '/' or ending in ".xml";
+// "FAMILY:LIMB,LIMB,..." (e.g. "cheetah:bthigh,fthigh,fshin") is make_morphology's line.
+// An unknown name's error carries a "did you mean" suggestion.
 std::optional<Morphology> resolve_morphology(const std::string& name_or_path, std::string* error);
+
+// The slot the rules give `body_name` (first matching substring), or -1 for the all-zero type.
+int limb_type_slot(const std::vector<LimbTypeRule>& rules, const std::string& body_name);
 
 // Suites (facts.md 4.1): "walker++", "humanoid++", "cheetah++", "hopper++", "walker-humanoid++",
 // "walker-humanoid-hopper++", "cheetah-walker-humanoid++", "cheetah-walker-humanoid-hopper++",
-// "nervenet-walkers".
+// "nervenet-walkers". Train = AM's training directories, test = AM's held-out files.
 enum class Split { kTrain, kTest, kAll };
 std::vector<std::string> suite_names();
-// The suite's morphologies for a split; nullopt for an unknown suite.
+// The suite's morphologies for a split (kAll: train then test); nullopt for an unknown suite.
 std::optional<std::vector<std::string>> suite_morphologies(const std::string& suite, Split split);
 
 }  // namespace amorph::sim
