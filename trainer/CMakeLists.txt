@@ -1,0 +1,36 @@
+# The trainer. amorph_nn: layers with forward and backward, the AMORPHEUS actor and critics, Adam,
+# and one TD3 iteration (trainer/nn/). Depends on Eigen and amorph_runtime (for the policy writer
+# and the Policy type that export/import use); no MuJoCo.
+
+# The trainer runs where it is built, and nearly all of its time is in Eigen's matrix products,
+# which are compiled for the instruction set the compiler targets: without -march they use SSE2
+# only (about 4x slower than AVX-512 here). The flag is PUBLIC so that every file that includes
+# Eigen next to amorph_nn (tests, benchmarks, the TD3 loop) is compiled for the same target:
+# mixing Eigen instantiations built for different targets in one program breaks the ODR.
+set(AMORPH_TRAINER_MARCH "native" CACHE STRING
+    "-march for the trainer (amorph_nn and what links it); empty for the compiler default")
+
+add_library(amorph_nn STATIC
+  nn/src/actor_critic.cpp
+  nn/src/ops.cpp
+  nn/src/optim.cpp
+  nn/src/td3_update.cpp
+  nn/src/team.cpp
+  nn/src/transformer.cpp)
+target_include_directories(amorph_nn PUBLIC nn/include)
+target_link_libraries(amorph_nn PUBLIC amorph_runtime Eigen3::Eigen)
+# Eigen's products take their blocking buffers from the stack (alloca) up to this size and from
+# the heap above it; 1 MiB covers every product of the paper networks, so a training step does
+# not allocate. Threads have 8 MiB stacks.
+target_compile_definitions(amorph_nn PUBLIC EIGEN_STACK_ALLOCATION_LIMIT=1048576
+                                            EIGEN_DONT_PARALLELIZE)
+if(AMORPH_TRAINER_MARCH)
+  target_compile_options(amorph_nn PUBLIC -march=${AMORPH_TRAINER_MARCH})
+endif()
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+  # GCC 12 reports Eigen's AVX-512 reductions (_mm256_undefined_pd) as maybe-uninitialized: a
+  # known false positive, in every file that includes Eigen with AVX-512 on.
+  target_compile_options(amorph_nn PUBLIC -Wno-maybe-uninitialized)
+endif()
+find_package(Threads REQUIRED)
+target_link_libraries(amorph_nn PUBLIC Threads::Threads)

@@ -1,0 +1,124 @@
+// One TD3 iteration on one sampled batch (AM TD3.train_single's loop body, facts.md 2): the
+// learning half of the trainer. Replay buffers, environments and the multi-morphology schedule
+// are the loop's (a later phase); they hand batches to Td3Learner::iteration.
+//
+// Every iteration:
+//   a' = clamp(actor_target(s') + noise, -max_action, max_action)      noise drawn by the caller
+//   y  = r + not_done * discount * min(Q1_target(s', a'), Q2_target(s', a'))   per limb
+//   critic loss = mse(Q1(s, a), y) + mse(Q2(s, a), y), means over B x L; clip_grad_norm_ over
+//   both critics together; Adam.
+// When it % policy_freq == 0 (after the critic step):
+//   actor loss = -mean Q1(s, actor(s)) over B x L; clip over the actor; Adam;
+//   Polyak (tau) on the actor target and both critic targets.
+//
+// Threads: the batch is split into contiguous slices of samples, one per team thread; each
+// thread runs the forward and backward of its slice into its own gradient array, then the
+// threads sum the gradients over disjoint parameter ranges in a fixed order, clip and apply
+// Adam. The result is deterministic for a given seed and thread count; different thread counts
+// differ by float rounding (the gradient sums are grouped differently).
+//
+// Ownership: a Td3Learner owns all networks, optimiser states, per-thread workspaces and its
+// WorkerTeam. Batch arrays are only read during the call.
+// Cost: the constructor allocates everything (about 20 MiB per thread for the paper networks at
+// 50 x 7 tokens per thread); iteration() allocates nothing (tests/trainer/no_alloc_test.cpp).
+// Errors: a bad configuration or a batch over the capacity throws std::invalid_argument before
+// anything changes.
+// Thread safety: one caller at a time.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <random>
+#include <vector>
+
+#include "amorph/nn/actor_critic.h"
+#include "amorph/nn/optim.h"
+#include "amorph/nn/team.h"
+#include "amorph/nn/transformer.h"
+
+namespace amorph::nn {
+
+// TD3's hyperparameters; the defaults are the AMORPHEUS scripts' values (facts.md 1.4, 2.1).
+struct Td3Config {
+  double discount = 0.99;
+  double tau = 0.046;          // Polyak weight of the online network
+  double policy_noise = 0.2;   // std of the target-policy smoothing noise
+  double noise_clip = 0.5;
+  int policy_freq = 2;         // actor and targets every policy_freq iterations
+  double lr = 1e-4;            // Adam, actor and critics
+  double grad_clip = 0.1;      // clip_grad_norm_ max-norm; <= 0 turns clipping off
+};
+
+// One batch of one morphology (B samples of L limbs), row-major, as the replay buffer samples it.
+struct Td3Batch {
+  const float* state = nullptr;       // (B x L x S)
+  const float* action = nullptr;      // (B x L)
+  const float* reward = nullptr;      // (B)
+  const float* not_done = nullptr;    // (B) 1 - done
+  const float* next_state = nullptr;  // (B x L x S)
+  const float* noise = nullptr;       // (B x L) smoothing noise, already clipped
+  int batch = 0;                      // B
+  int limbs = 0;                      // L
+};
+
+// Fills noise (n) with N(0, std²) clipped to [-clip, clip] (TD3's target-policy smoothing).
+void draw_smoothing_noise(float* noise /*(n)*/, int n, double std, double clip,
+                          std::mt19937_64& rng);
+
+// What one iteration did.
+struct Td3Report {
+  double critic_loss = 0;       // mse(Q1, y) + mse(Q2, y)
+  double critic_grad_norm = 0;  // before clipping, over both critics
+  bool actor_updated = false;
+  double actor_loss = 0;        // -mean Q1(s, actor(s)); 0 when the actor was not updated
+  double actor_grad_norm = 0;
+};
+
+// The four networks and two optimisers: everything a checkpoint holds.
+struct Td3Networks {
+  Td3Networks(const NetworkConfig& actor_config, uint64_t seed);
+
+  TransformerModel actor_model;
+  TransformerModel critic_model;          // one critic; the twin critic arrays hold two
+  AlignedBuffer<float> actor;             // (actor_model.param_floats)
+  AlignedBuffer<float> actor_target;      // (actor_model.param_floats)
+  AlignedBuffer<float> critic;            // (2 x critic_model.param_floats): Q1 then Q2
+  AlignedBuffer<float> critic_target;     // (2 x critic_model.param_floats)
+  AdamState actor_adam;
+  AdamState critic_adam;
+  // Views of the arrays above.
+  TransformerParams<float> actor_params, actor_target_params;
+  TransformerParams<float> critic_params[2], critic_target_params[2];
+};
+
+class Td3Learner {
+ public:
+  // Networks initialised as the reference does (init_reference; targets copies of the online
+  // networks), room for batches up to max_batch x max_limbs, `threads` threads (cpus: see
+  // WorkerTeam).
+  Td3Learner(const NetworkConfig& actor_config, const Td3Config& config, uint64_t seed,
+             int max_batch, int max_limbs, int threads, std::vector<int> cpus = {});
+  ~Td3Learner();
+
+  // One TD3 iteration; `it` is the iteration index within the current morphology's loop (the
+  // actor and targets update when it % policy_freq == 0).
+  Td3Report iteration(const Td3Batch& batch, int64_t it);
+
+  Td3Networks& networks() { return nets_; }
+  const Td3Networks& networks() const { return nets_; }
+  const Td3Config& config() const { return config_; }
+  int threads() const { return team_.size(); }
+
+ private:
+  struct ThreadState;
+  void critic_slice(ThreadState& ts, const Td3Batch& b, int begin, int end, int n_total);
+  void actor_slice(ThreadState& ts, const Td3Batch& b, int begin, int end, int n_total);
+
+  Td3Config config_;
+  int max_batch_, max_limbs_;
+  Td3Networks nets_;
+  WorkerTeam team_;
+  std::vector<std::unique_ptr<ThreadState>> threads_;
+};
+
+}  // namespace amorph::nn
