@@ -15,3 +15,16 @@ target_link_libraries(amorph PRIVATE amorph_runtime amorph_cli_args)
 #     target_compile_definitions(amorph PRIVATE AMORPH_HAVE_MORPHOLOGY=1)
 #   endif()
 # and main.cpp lists the commands under #ifdef AMORPH_HAVE_MORPHOLOGY.
+
+# runtime/node: amorph serve (the LCM policy node; builds without MuJoCo and the trainer).
+if(TARGET amorph_node)
+  target_sources(amorph PRIVATE cmd_serve.cpp)
+  target_link_libraries(amorph PRIVATE amorph_node)
+  target_compile_definitions(amorph PRIVATE AMORPH_HAVE_LCM=1)
+endif()
+# sim_bridge/bridge: amorph sim (MuJoCo robots over LCM).
+if(TARGET amorph_bridge)
+  target_sources(amorph PRIVATE cmd_sim.cpp)
+  target_link_libraries(amorph PRIVATE amorph_bridge)
+  target_compile_definitions(amorph PRIVATE AMORPH_HAVE_BRIDGE=1)
+endif()

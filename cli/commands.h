@@ -14,5 +14,11 @@ struct Command {
 int run_inspect(int argc, char** argv);
 int run_act(int argc, char** argv);
 int run_bench(int argc, char** argv);
+#ifdef AMORPH_HAVE_LCM
+int run_serve(int argc, char** argv);  // cmd_serve.cpp: the LCM policy node
+#endif
+#ifdef AMORPH_HAVE_BRIDGE
+int run_sim(int argc, char** argv);    // cmd_sim.cpp: MuJoCo robots over LCM
+#endif
 
 }  // namespace amorph::cli

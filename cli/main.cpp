@@ -14,6 +14,12 @@ const Command kCommands[] = {
     {"act", "run a policy on tokens from a file or stdin, one action per limb out", run_act},
     {"bench", "measure act() latency (p50/p99/p99.9/max) and GFLOP/s on a pinned thread",
      run_bench},
+#ifdef AMORPH_HAVE_LCM
+    {"serve", "the policy node: answer robots' observations with actions over LCM", run_serve},
+#endif
+#ifdef AMORPH_HAVE_BRIDGE
+    {"sim", "run MuJoCo robots in real time against a policy node over LCM", run_sim},
+#endif
 };
 
 void print_usage(FILE* out) {

@@ -10,3 +10,7 @@ add_library(amorph_runtime STATIC
 target_include_directories(amorph_runtime PUBLIC include)
 target_link_libraries(amorph_runtime PUBLIC flatbuffers::flatbuffers Eigen3::Eigen PRIVATE amorph_policy_fbs)
 set_target_properties(amorph_runtime PROPERTIES POSITION_INDEPENDENT_CODE ON)
+
+if(AMORPH_BUILD_LCM)
+  add_subdirectory(node)
+endif()

@@ -10,3 +10,26 @@ add_library(amorph_policy_fbs INTERFACE)
 add_dependencies(amorph_policy_fbs amorph_policy_schema)
 target_include_directories(amorph_policy_fbs INTERFACE ${AMORPH_GENERATED_DIR})
 target_link_libraries(amorph_policy_fbs INTERFACE flatbuffers::flatbuffers)
+
+# LCM message types (observation_t, action_t, morphology_t): C++ headers from lcm-gen, included as
+# <amorph_lcm/observation_t.hpp> through the interface target amorph_lcm_types.
+if(AMORPH_BUILD_LCM)
+  set(_lcm_types observation_t action_t morphology_t)
+  set(_lcm_out ${AMORPH_GENERATED_DIR}/lcm)
+  set(_lcm_sources)
+  set(_lcm_headers)
+  foreach(t IN LISTS _lcm_types)
+    list(APPEND _lcm_sources ${CMAKE_CURRENT_SOURCE_DIR}/${t}.lcm)
+    list(APPEND _lcm_headers ${_lcm_out}/amorph_lcm/${t}.hpp)
+  endforeach()
+  add_custom_command(
+    OUTPUT ${_lcm_headers}
+    COMMAND ${LCM_GEN} --cpp --cpp-hpath ${_lcm_out} ${_lcm_sources}
+    DEPENDS ${_lcm_sources}
+    COMMENT "lcm-gen ${_lcm_types}")
+  add_custom_target(amorph_lcm_schema DEPENDS ${_lcm_headers})
+  add_library(amorph_lcm_types INTERFACE)
+  add_dependencies(amorph_lcm_types amorph_lcm_schema)
+  target_include_directories(amorph_lcm_types INTERFACE ${_lcm_out})
+  target_link_libraries(amorph_lcm_types INTERFACE lcm::lcm)
+endif()

@@ -1,0 +1,157 @@
+// amorph serve: the policy node. Loads a policy and answers observation_t with action_t over LCM
+// until SIGINT or SIGTERM, batching the robots whose observations are waiting into one act_batch
+// call; stats on stderr. See runtime/node/include/amorph/node/policy_node.h and docs/lcm.md.
+#include <signal.h>
+#include <time.h>
+
+#include <cstdio>
+#include <string>
+#include <vector>
+
+#include "amorph/node/policy_node.h"
+#include "args.h"
+#include "commands.h"
+#include "percentiles.h"
+
+namespace amorph::cli {
+namespace {
+
+using node::Drop;
+using node::kDropReasons;
+
+// "stale 3, superseded 1" for the non-zero counts; "none" when all are zero.
+std::string drop_list(const uint64_t (&counts)[kDropReasons]) {
+  std::string s;
+  for (int i = 1; i < kDropReasons; ++i) {
+    if (!counts[i]) continue;
+    if (!s.empty()) s += ", ";
+    s += std::string(node::to_string(static_cast<Drop>(i))) + " " + std::to_string(counts[i]);
+  }
+  return s.empty() ? "none" : s;
+}
+
+// One stats line covering the samples since the previous line.
+void print_stats(node::PolicyNode& n, double period_s, int64_t window_ns, const char* label) {
+  std::vector<double> act_us;
+  double batch_sum = 0;
+  int batch_max = 0;
+  node::StepSample s;
+  while (n.samples().pop(&s)) {
+    act_us.push_back(s.act_us);
+    batch_sum += s.robots;
+    batch_max = std::max(batch_max, static_cast<int>(s.robots));
+  }
+  const Percentiles p = percentiles(act_us);
+  const node::NodeStats st = n.stats();
+  std::fprintf(stderr,
+               "amorph serve: %s%d robots | %.1f calls/s | batch mean %.2f max %d | act p50 %.1f us "
+               "p99 %.1f us max %.1f us | answered %llu | drops (obs): %s | drops (morph): %s%s\n",
+               label, n.live_robots(window_ns), period_s > 0 ? act_us.size() / period_s : 0.0,
+               act_us.empty() ? 0.0 : batch_sum / act_us.size(), batch_max, p.p50, p.p99, p.max,
+               static_cast<unsigned long long>(st.answered), drop_list(st.observation_drops).c_str(),
+               drop_list(st.morphology_drops).c_str(),
+               st.publish_failures ? (" | publish failures " +
+                                      std::to_string(st.publish_failures)).c_str()
+                                   : "");
+  std::fflush(stderr);
+}
+
+double monotonic_s() { return node::monotonic_ns() * 1e-9; }
+
+}  // namespace
+
+int run_serve(int argc, char** argv) {
+  ArgParser args(
+      "amorph serve",
+      "The policy node: answer every robot's observation_t (channel AMORPH_OBS) with an "
+      "action_t\n(AMORPH_ACT) over LCM, batching the robots whose observations are waiting into "
+      "one act_batch call.\nRuns until SIGINT or SIGTERM.",
+      "Robots of any morphology up to --max-limbs limbs are served, up to --max-robots at once.\n"
+      "Malformed, oversized, stale or non-finite messages are dropped and counted by reason.\n"
+      "Stats on stderr every --stats-seconds: robots heard from in that period, act_batch calls\n"
+      "per second, batch sizes, act time p50/p99/max, drops by reason (totals since start).\n"
+      "Use udpm only with ttl=0 and inside a network namespace with a multicast route on lo\n"
+      "(docs/lcm.md).");
+  args.option("--policy", "FILE", "the policy file (an actor: one output per limb)", "", true);
+  args.option("--lcm-url", "URL", "LCM provider", node::kDefaultLcmUrl);
+  args.option("--max-limbs", "N", "largest robot served", "32");
+  args.option("--max-robots", "R", "robots served at once (and the largest batch)", "32");
+  args.option("--stats-seconds", "S", "seconds between stats lines (0: only at exit)", "5");
+  args.option("--reclaim-ms", "MS", "a robot silent this long gives up its slot", "2000");
+  args.option("--cpu", "C", "pin the inference thread to CPU C (-1: do not pin)", "-1");
+  args.option("--receive-cpu", "C", "pin the receive thread to CPU C (-1: do not pin)", "-1");
+  if (!args.parse(argc, argv)) return args.exit_code();
+  const long long max_limbs = args.integer("--max-limbs");
+  const long long max_robots = args.integer("--max-robots");
+  const double stats_s = args.number("--stats-seconds");
+  const long long reclaim_ms = args.integer("--reclaim-ms");
+  const long long cpu = args.integer("--cpu");
+  const long long receive_cpu = args.integer("--receive-cpu");
+  if (args.failed()) return 2;
+  if (max_limbs < 1 || max_limbs > 4096) return args.usage_error("--max-limbs must be in 1..4096");
+  if (max_robots < 1 || max_robots > 4096)
+    return args.usage_error("--max-robots must be in 1..4096");
+  if (!(stats_s >= 0)) return args.usage_error("--stats-seconds must be >= 0");
+  if (reclaim_ms < 0) return args.usage_error("--reclaim-ms must be >= 0");
+
+  LoadResult loaded = Policy::load_file(args.str("--policy"));
+  if (!loaded.ok()) {
+    std::fprintf(stderr, "amorph serve: %s [%s]\n", loaded.message.c_str(),
+                 to_string(loaded.error));
+    return 1;
+  }
+  // Block the stop signals before any thread starts, so that every thread inherits the mask and
+  // only sigtimedwait() below sees them.
+  sigset_t stop_signals;
+  sigemptyset(&stop_signals);
+  sigaddset(&stop_signals, SIGINT);
+  sigaddset(&stop_signals, SIGTERM);
+  pthread_sigmask(SIG_BLOCK, &stop_signals, nullptr);
+
+  node::NodeOptions o;
+  o.lcm_url = args.str("--lcm-url");
+  o.max_limbs = static_cast<int>(max_limbs);
+  o.max_robots = static_cast<int>(max_robots);
+  o.reclaim_after_ms = reclaim_ms;
+  o.inference_cpu = static_cast<int>(cpu);
+  o.receive_cpu = static_cast<int>(receive_cpu);
+  node::NodeResult created = node::PolicyNode::create(loaded.policy, o);
+  if (!created.ok()) {
+    std::fprintf(stderr, "amorph serve: %s\n", created.error.c_str());
+    return 1;
+  }
+  node::PolicyNode& n = *created.node;
+  n.start();
+  const NetworkConfig& c = loaded.policy->config();
+  std::fprintf(stderr,
+               "amorph serve: %s (%s kernels, %d features per limb) for up to %lld robots of up to "
+               "%lld limbs on %s\n",
+               args.str("--policy").c_str(), loaded.policy->kernel_name(), c.features_per_token,
+               max_robots, max_limbs, o.lcm_url.c_str());
+  std::fflush(stderr);
+
+  double last = monotonic_s();
+  int signal_number = 0;
+  while (true) {
+    const double wait_s = stats_s > 0 ? std::max(0.0, last + stats_s - monotonic_s()) : 3600.0;
+    timespec timeout{static_cast<time_t>(wait_s),
+                     static_cast<long>((wait_s - static_cast<time_t>(wait_s)) * 1e9)};
+    const int sig = sigtimedwait(&stop_signals, nullptr, &timeout);
+    if (sig == SIGINT || sig == SIGTERM) {
+      signal_number = sig;
+      break;
+    }
+    const double now = monotonic_s();
+    if (stats_s > 0 && now - last >= stats_s) {
+      print_stats(n, now - last, static_cast<int64_t>((now - last) * 1e9), "");
+      last = now;
+    }
+  }
+  n.stop();
+  const double now = monotonic_s();
+  print_stats(n, now - last, static_cast<int64_t>(std::max(now - last, 1.0) * 1e9), "final: ");
+  std::fprintf(stderr, "amorph serve: stopped on %s\n", signal_number == SIGINT ? "SIGINT" : "SIGTERM");
+  return 0;
+}
+
+}  // namespace amorph::cli

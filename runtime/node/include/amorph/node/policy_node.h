@@ -1,0 +1,123 @@
+// PolicyNode: the policy served over LCM (what `amorph serve` runs). Any number of robots of any
+// morphology up to the session's maximum send observation_t; the node answers each with an
+// action_t, batching every robot whose observation is waiting into one act_batch call.
+//
+// Threads and the allocation/locking boundary:
+//   receive thread   LCM's handle loop (LCM allocates and locks here), decode + checks
+//                    (ObservationReceiver) into a preallocated board slot;
+//        |  lock-free hand-off: one triple buffer per robot (ObservationBoard), a futex wake-up
+//   inference thread gather every waiting robot -> one act_batch -> encode into preallocated
+//                    buffers (InferenceStep::step: no allocation, lock or system call), then
+//                    publish each encoded action: the one call into LCM on this thread, a sendmsg
+//                    under LCM's transmit mutex, which the receive thread never holds.
+// docs/lcm.md says why publish stays on the inference thread.
+//
+// Ownership: the node owns its threads, its LCM instance (or borrows one, below) and a Session;
+// it keeps the Policy alive. A borrowed LCM (for memq:// tests, where publisher and subscriber
+// must share one instance) must outlive the node, and while the node runs its receive thread is
+// the one calling handle() on it.
+//
+// Cost: create() allocates everything (the session, 3 board buffers per robot, encode buffers).
+// Failure: create() returns an error string (LCM did not start, bad sizes, not an actor);
+// malformed messages are counted per reason (stats()) and never stop the node.
+#pragma once
+
+#include <atomic>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <thread>
+
+#include "amorph/node/inference.h"
+#include "amorph/node/messages.h"
+#include "amorph/node/observation_board.h"
+#include "amorph/node/receiver.h"
+#include "amorph/policy.h"
+
+namespace lcm {
+class LCM;
+class Subscription;
+struct ReceiveBuffer;
+}  // namespace lcm
+
+namespace amorph::node {
+
+// LCM's multicast group with ttl=0: packets never leave this host.
+inline constexpr const char* kDefaultLcmUrl = "udpm://239.255.76.67:7667?ttl=0";
+
+struct NodeOptions {
+  std::string lcm_url = kDefaultLcmUrl;  // ignored with a borrowed LCM
+  int max_limbs = 32;                    // the largest robot served
+  int max_robots = 32;                   // robots live at once, and the largest batch
+  int64_t reclaim_after_ms = 2000;       // a robot silent this long gives up its slot
+  int inference_cpu = -1;                // pin the inference thread (-1: do not)
+  int receive_cpu = -1;                  // pin the receive thread (-1: do not)
+};
+
+// Counters since start; every field is read from relaxed atomics (a consistent-enough view).
+struct NodeStats {
+  uint64_t observations = 0;  // accepted
+  uint64_t announcements = 0; // accepted
+  uint64_t calls = 0;         // act_batch calls
+  uint64_t answered = 0;      // actions published
+  uint64_t publish_failures = 0;
+  uint64_t observation_drops[kDropReasons] = {};  // by Drop reason (incl. superseded, act_failed)
+  uint64_t morphology_drops[kDropReasons] = {};
+};
+
+class PolicyNode;
+struct NodeResult {
+  std::unique_ptr<PolicyNode> node;  // null on failure
+  std::string error;
+  bool ok() const { return node != nullptr; }
+};
+
+class PolicyNode {
+ public:
+  static NodeResult create(std::shared_ptr<const Policy> policy, const NodeOptions& options,
+                           lcm::LCM* borrowed_lcm = nullptr);
+
+  // Starts both threads. Call once.
+  void start();
+  // Stops and joins both threads (the receive thread within ~50 ms). Idempotent.
+  void stop();
+  ~PolicyNode();
+
+  NodeStats stats() const;
+  // Robots with an accepted observation in the last `window_ns`.
+  int live_robots(int64_t window_ns) const;
+  // The per-call samples (act time, batch size), for one reader thread.
+  SampleRing& samples() { return inference_->samples(); }
+  const NodeOptions& options() const { return options_; }
+  const Policy& policy() const { return inference_->session().policy(); }
+
+  PolicyNode(const PolicyNode&) = delete;
+  PolicyNode& operator=(const PolicyNode&) = delete;
+
+ private:
+  PolicyNode() = default;
+  void receive_loop();
+  void inference_loop();
+  void on_observation(const lcm::ReceiveBuffer* rbuf, const std::string& channel);
+  void on_morphology(const lcm::ReceiveBuffer* rbuf, const std::string& channel);
+
+  NodeOptions options_;
+  std::unique_ptr<lcm::LCM> owned_lcm_;
+  lcm::LCM* lcm_ = nullptr;
+  lcm::Subscription* obs_sub_ = nullptr;
+  lcm::Subscription* morph_sub_ = nullptr;
+  std::unique_ptr<ObservationBoard> board_;
+  std::unique_ptr<ObservationReceiver> receiver_;
+  std::unique_ptr<InferenceStep> inference_;
+  std::thread receive_thread_, inference_thread_;
+  std::atomic<bool> stop_{false};
+  bool started_ = false;
+  std::atomic<uint64_t> publish_failures_{0};
+};
+
+// CLOCK_MONOTONIC in nanoseconds (the clock of every *_ns field in the node).
+int64_t monotonic_ns() noexcept;
+// Pins the calling thread to one CPU; false when the CPU is not available.
+bool pin_this_thread(int cpu) noexcept;
+
+}  // namespace amorph::node

@@ -1,0 +1,143 @@
+#include "amorph/node/policy_node.h"
+
+#include <pthread.h>
+#include <sched.h>
+#include <time.h>
+
+#include <lcm/lcm-cpp.hpp>
+
+namespace amorph::node {
+
+int64_t monotonic_ns() noexcept {
+  timespec ts;
+  clock_gettime(CLOCK_MONOTONIC, &ts);
+  return static_cast<int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
+}
+
+bool pin_this_thread(int cpu) noexcept {
+  cpu_set_t set;
+  CPU_ZERO(&set);
+  CPU_SET(cpu, &set);
+  return pthread_setaffinity_np(pthread_self(), sizeof set, &set) == 0;
+}
+
+NodeResult PolicyNode::create(std::shared_ptr<const Policy> policy, const NodeOptions& options,
+                              lcm::LCM* borrowed_lcm) {
+  NodeResult r;
+  if (!policy) {
+    r.error = "no policy";
+    return r;
+  }
+  if (options.max_limbs < 1 || options.max_robots < 1) {
+    r.error = "max_limbs and max_robots must be >= 1";
+    return r;
+  }
+  std::unique_ptr<PolicyNode> node(new PolicyNode());
+  node->options_ = options;
+  const int F = policy->config().features_per_token;
+  node->board_ = std::make_unique<ObservationBoard>(options.max_robots, options.max_limbs, F);
+  InferenceResult inf = InferenceStep::create(policy, node->board_.get());
+  if (!inf.ok()) {
+    r.error = inf.error;
+    return r;
+  }
+  node->inference_ = std::move(inf.step);
+  node->receiver_ = std::make_unique<ObservationReceiver>(
+      node->board_.get(), ObservationLimits{F, options.max_limbs},
+      options.reclaim_after_ms * 1'000'000);
+  if (borrowed_lcm) {
+    node->lcm_ = borrowed_lcm;
+  } else {
+    node->owned_lcm_ = std::make_unique<lcm::LCM>(options.lcm_url);
+    node->lcm_ = node->owned_lcm_.get();
+  }
+  if (!node->lcm_->good()) {
+    r.error = "LCM did not start on '" + options.lcm_url +
+              "' (udpm needs a multicast route: see docs/lcm.md)";
+    return r;
+  }
+  node->obs_sub_ = node->lcm_->subscribe(kObservationChannel, &PolicyNode::on_observation,
+                                         node.get());
+  node->morph_sub_ = node->lcm_->subscribe(kMorphologyChannel, &PolicyNode::on_morphology,
+                                           node.get());
+  if (!node->obs_sub_ || !node->morph_sub_) {
+    r.error = "LCM subscribe failed";
+    return r;
+  }
+  r.node = std::move(node);
+  return r;
+}
+
+void PolicyNode::start() {
+  if (started_) return;
+  started_ = true;
+  receive_thread_ = std::thread([this] { receive_loop(); });
+  inference_thread_ = std::thread([this] { inference_loop(); });
+}
+
+void PolicyNode::stop() {
+  stop_.store(true);
+  board_->wake();
+  if (receive_thread_.joinable()) receive_thread_.join();
+  if (inference_thread_.joinable()) inference_thread_.join();
+}
+
+PolicyNode::~PolicyNode() {
+  stop();
+  if (lcm_) {
+    // A borrowed LCM lives on: it must not call back into this node.
+    if (obs_sub_) lcm_->unsubscribe(obs_sub_);
+    if (morph_sub_) lcm_->unsubscribe(morph_sub_);
+  }
+}
+
+void PolicyNode::receive_loop() {
+  if (options_.receive_cpu >= 0) pin_this_thread(options_.receive_cpu);
+  while (!stop_.load(std::memory_order_relaxed)) lcm_->handleTimeout(50);
+}
+
+void PolicyNode::inference_loop() {
+  if (options_.inference_cpu >= 0) pin_this_thread(options_.inference_cpu);
+  while (!stop_.load(std::memory_order_relaxed)) {
+    const uint32_t seen = board_->epoch();
+    const int n = inference_->step();
+    if (n == 0) {
+      board_->wait(seen);
+      continue;
+    }
+    for (int i = 0; i < n; ++i) {
+      const EncodedAction& a = inference_->encoded(i);
+      if (lcm_->publish(kActionChannel, a.data, static_cast<unsigned>(a.size)) != 0)
+        publish_failures_.fetch_add(1, std::memory_order_relaxed);
+    }
+  }
+}
+
+void PolicyNode::on_observation(const lcm::ReceiveBuffer* rbuf, const std::string&) {
+  receiver_->on_observation(rbuf->data, rbuf->data_size, monotonic_ns());
+}
+
+void PolicyNode::on_morphology(const lcm::ReceiveBuffer* rbuf, const std::string&) {
+  receiver_->on_morphology(rbuf->data, rbuf->data_size, monotonic_ns());
+}
+
+NodeStats PolicyNode::stats() const {
+  NodeStats s;
+  s.observations = receiver_->observations_accepted();
+  s.announcements = receiver_->announcements_accepted();
+  s.calls = inference_->calls();
+  s.answered = inference_->answered();
+  s.publish_failures = publish_failures_.load(std::memory_order_relaxed);
+  for (int i = 0; i < kDropReasons; ++i) {
+    const Drop d = static_cast<Drop>(i);
+    s.observation_drops[i] = receiver_->observation_drops().get(d) + inference_->drops().get(d);
+    s.morphology_drops[i] = receiver_->morphology_drops().get(d);
+  }
+  return s;
+}
+
+int PolicyNode::live_robots(int64_t window_ns) const {
+  return receiver_->live_robots(monotonic_ns() - window_ns);
+}
+
+}  // namespace amorph::node

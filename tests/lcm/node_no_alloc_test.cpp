@@ -1,0 +1,93 @@
+// Proof that the node's inference step allocates nothing after start-up: a counting allocator
+// armed around InferenceStep::step() (what the inference thread runs between two waits: gather,
+// act_batch, encode) for every limb count up to the maximum, mixed batches, and the path where
+// the policy refuses a robot. Also the receive side's decode into its preallocated message.
+#include <gtest/gtest.h>
+
+#include "amorph/node/inference.h"
+#include "amorph/node/receiver.h"
+#include "lcm/counting_allocator.h"
+#include "support/random_policy.h"
+
+namespace amorph::node {
+namespace {
+
+using amorph::testing::ArmedAllocations;
+
+constexpr int kF = 19, kMaxLimbs = 32, kRobots = 8;
+
+std::vector<uint8_t> observation_bytes_for(int32_t robot, int64_t seq, int n_limbs, float scale) {
+  amorph_lcm::observation_t m{};
+  m.n_limbs = n_limbs;
+  m.features_per_limb = kF;
+  m.n_tokens = n_limbs * kF;
+  m.tokens = amorph::testing::random_tokens(n_limbs, kF, static_cast<uint32_t>(seq + robot));
+  if (scale != 1.0f) m.tokens.assign(m.tokens.size(), scale);
+  m.robot_id = robot;
+  m.sequence = seq;
+  std::vector<uint8_t> b(static_cast<size_t>(m.getEncodedSize()));
+  m.encode(b.data(), 0, static_cast<int>(b.size()));
+  return b;
+}
+
+TEST(NodeNoAlloc, CountingHookSeesAllocations) {
+  ArmedAllocations armed;
+  void* p = std::malloc(16);
+  int* q = new int(3);
+  asm volatile("" : : "r"(p), "r"(q) : "memory");
+  std::free(p);
+  delete q;
+  EXPECT_GE(armed.count(), 2);
+}
+
+TEST(NodeNoAlloc, InferenceStepAllocatesNothingForAnyBatch) {
+  auto bytes = amorph::testing::random_policy_bytes(amorph::testing::paper_actor_config(), 2);
+  auto policy = Policy::load_buffer(bytes.data(), bytes.size()).policy;
+  ASSERT_TRUE(policy);
+  ObservationBoard board(kRobots, kMaxLimbs, kF);
+  ObservationReceiver receiver(&board, ObservationLimits{kF, kMaxLimbs});
+  auto inf = InferenceStep::create(policy, &board);
+  ASSERT_TRUE(inf.ok()) << inf.error;
+  int64_t seq = 1;
+  for (int n = 1; n <= kMaxLimbs; ++n) {
+    // A full batch of mixed bodies: n limbs and seven others spread over 1..kMaxLimbs.
+    std::vector<std::vector<uint8_t>> messages;
+    for (int r = 0; r < kRobots; ++r)
+      messages.push_back(observation_bytes_for(r, seq, 1 + (n - 1 + 5 * r) % kMaxLimbs, 1.0f));
+    {
+      ArmedAllocations armed;
+      for (const auto& m : messages)
+        ASSERT_EQ(receiver.on_observation(m.data(), m.size(), seq), Drop::kNone);
+      EXPECT_EQ(armed.count(), 0) << "the receiver's decode allocated at n " << n;
+    }
+    ++seq;
+    ArmedAllocations armed;
+    ASSERT_EQ(inf.step->step(), kRobots);
+    EXPECT_EQ(armed.count(), 0) << "step() allocated for a batch with " << n << " limbs";
+  }
+  {
+    // One robot alone, every limb count.
+    for (int n = 1; n <= kMaxLimbs; ++n) {
+      auto m = observation_bytes_for(3, seq++, n, 1.0f);
+      ASSERT_EQ(receiver.on_observation(m.data(), m.size(), seq), Drop::kNone);
+      ArmedAllocations armed;
+      ASSERT_EQ(inf.step->step(), 1);
+      EXPECT_EQ(inf.step->step(), 0);  // and the empty step
+      EXPECT_EQ(armed.count(), 0) << n;
+    }
+  }
+  {
+    // The fallback when the policy refuses one robot of the batch (finite tokens that overflow).
+    for (int r = 0; r < 3; ++r) {
+      auto m = observation_bytes_for(r, seq, 4, r == 1 ? 3e38f : 1.0f);
+      ASSERT_EQ(receiver.on_observation(m.data(), m.size(), seq), Drop::kNone);
+    }
+    ArmedAllocations armed;
+    EXPECT_EQ(inf.step->step(), 2);
+    EXPECT_EQ(armed.count(), 0);
+    EXPECT_EQ(inf.step->drops().get(Drop::kActFailed), 1u);
+  }
+}
+
+}  // namespace
+}  // namespace amorph::node
