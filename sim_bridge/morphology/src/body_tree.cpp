@@ -86,8 +86,8 @@ bool scan_body_tree(std::string_view xml, BodyTree* out, std::string* error) {
       const std::string key(xml.substr(key_start, i - key_start));
       while (i < xml.size() && std::isspace(static_cast<unsigned char>(xml[i]))) ++i;
       if (key.empty() || closing || i >= xml.size() || xml[i] != '=')
-        return fail(error, xml, start, "malformed <" + std::string(closing ? "/" : "") + tag +
-                                           "> tag");
+        return fail(error, xml, start,
+                    "malformed <" + std::string(closing ? "/" : "") + tag + "> tag");
       ++i;
       while (i < xml.size() && std::isspace(static_cast<unsigned char>(xml[i]))) ++i;
       if (i >= xml.size() || (xml[i] != '"' && xml[i] != '\''))
@@ -104,8 +104,9 @@ bool scan_body_tree(std::string_view xml, BodyTree* out, std::string* error) {
     }
     if (closing) {
       if (stack.empty() || stack.back().tag != tag)
-        return fail(error, xml, start, "</" + tag + "> closes " +
-                                           (stack.empty() ? "nothing" : "<" + stack.back().tag + ">"));
+        return fail(
+            error, xml, start,
+            "</" + tag + "> closes " + (stack.empty() ? "nothing" : "<" + stack.back().tag + ">"));
       stack.pop_back();
       continue;
     }
@@ -120,12 +121,12 @@ bool scan_body_tree(std::string_view xml, BodyTree* out, std::string* error) {
         }
         if (it->tag == "worldbody") in_worldbody = true;
       }
-      if (parent < 0 && !in_worldbody)
-        return fail(error, xml, start, "<body> outside <worldbody>");
+      if (parent < 0 && !in_worldbody) return fail(error, xml, start, "<body> outside <worldbody>");
       const int number = static_cast<int>(tree.names.size()) + 1;
       if (!has_name || body_name.empty())
-        return fail(error, xml, start, "body number " + std::to_string(number) +
-                                           " has no name (limbs are identified by name)");
+        return fail(error, xml, start,
+                    "body number " + std::to_string(number) +
+                        " has no name (limbs are identified by name)");
       if (!seen.insert(body_name).second)
         return fail(error, xml, start, "two bodies are named '" + body_name + "'");
       if (parent < 0) ++roots;

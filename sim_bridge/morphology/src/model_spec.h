@@ -24,24 +24,24 @@ struct Element {
 
 struct BodySpec {
   std::string name;
-  std::string parent;               // empty for the torso (the one body under <worldbody>)
-  Attributes attributes;            // besides name: pos, ...
-  std::vector<Element> elements;    // joints, geoms, sites, in document order
+  std::string parent;             // empty for the torso (the one body under <worldbody>)
+  Attributes attributes;          // besides name: pos, ...
+  std::vector<Element> elements;  // joints, geoms, sites, in document order
 };
 
 // <motor joint="..." .../>: the joint names a body's hinge (one motor per limb, facts.md 3.3).
 struct MotorSpec {
   std::string joint;
-  Attributes attributes;            // besides joint: gear, ctrlrange, ...
+  Attributes attributes;  // besides joint: gear, ctrlrange, ...
 };
 
 struct ModelSpec {
   Attributes compiler;
-  std::vector<Element> defaults;    // children of the top-level <default>
+  std::vector<Element> defaults;  // children of the top-level <default>
   Attributes option;
-  std::vector<Element> world;       // <worldbody> elements before the torso: light, floor
-  std::vector<BodySpec> bodies;     // pre-order, torso first; parents name earlier bodies
-  std::vector<MotorSpec> motors;    // <actuator> children in order
+  std::vector<Element> world;     // <worldbody> elements before the torso: light, floor
+  std::vector<BodySpec> bodies;   // pre-order, torso first; parents name earlier bodies
+  std::vector<MotorSpec> motors;  // <actuator> children in order
 };
 
 // The MJCF document; `model_name` goes into <mujoco model="...">.

@@ -170,14 +170,14 @@ const std::vector<Suite>& suites() {
                                               "walker_7_main"};
     const std::vector<std::string> walkers_test = {"walker_3_main", "walker_6_main"};
     const std::vector<std::string> humanoids = {
-        "humanoid_2d_7_left_arm", "humanoid_2d_7_lower_arms", "humanoid_2d_7_right_arm",
-        "humanoid_2d_7_right_leg", "humanoid_2d_8_left_knee", "humanoid_2d_9_full"};
+        "humanoid_2d_7_left_arm",  "humanoid_2d_7_lower_arms", "humanoid_2d_7_right_arm",
+        "humanoid_2d_7_right_leg", "humanoid_2d_8_left_knee",  "humanoid_2d_9_full"};
     const std::vector<std::string> humanoids_test = {"humanoid_2d_7_left_leg",
                                                      "humanoid_2d_8_right_knee"};
     const std::vector<std::string> cheetahs = {
-        "cheetah_2_back",    "cheetah_2_front",    "cheetah_3_back",   "cheetah_3_front",
-        "cheetah_4_allback", "cheetah_4_allfront", "cheetah_4_back",   "cheetah_4_front",
-        "cheetah_5_balanced", "cheetah_5_front",   "cheetah_6_back",   "cheetah_7_full"};
+        "cheetah_2_back",     "cheetah_2_front",    "cheetah_3_back", "cheetah_3_front",
+        "cheetah_4_allback",  "cheetah_4_allfront", "cheetah_4_back", "cheetah_4_front",
+        "cheetah_5_balanced", "cheetah_5_front",    "cheetah_6_back", "cheetah_7_full"};
     const std::vector<std::string> cheetahs_test = {"cheetah_3_balanced", "cheetah_5_back",
                                                     "cheetah_6_front"};
     const std::vector<std::string> hoppers = {"hopper_3", "hopper_4", "hopper_5"};
@@ -202,11 +202,16 @@ const std::vector<Suite>& suites() {
   return all;
 }
 
-constexpr Family kAllFamilies[] = {
-    Family::kWalker,          Family::kCheetah,          Family::kHumanoid2d,
-    Family::kHopper,          Family::kNerveNetOstrich,  Family::kNerveNetHalfCheetah,
-    Family::kNerveNetFullCheetah, Family::kNerveNetHopper, Family::kNerveNetHalfHumanoid,
-    Family::kCustom};
+constexpr Family kAllFamilies[] = {Family::kWalker,
+                                   Family::kCheetah,
+                                   Family::kHumanoid2d,
+                                   Family::kHopper,
+                                   Family::kNerveNetOstrich,
+                                   Family::kNerveNetHalfCheetah,
+                                   Family::kNerveNetFullCheetah,
+                                   Family::kNerveNetHopper,
+                                   Family::kNerveNetHalfHumanoid,
+                                   Family::kCustom};
 
 }  // namespace
 
@@ -312,7 +317,8 @@ std::optional<Morphology> resolve_morphology(const std::string& name_or_path, st
       std::string valid;
       for (Family f : kAllFamilies)
         if (f != Family::kCustom) valid += std::string(valid.empty() ? "" : ", ") + to_string(f);
-      if (error) *error = "unknown family '" + family_name + "' in '" + s + "' (families: " + valid + ")";
+      if (error)
+        *error = "unknown family '" + family_name + "' in '" + s + "' (families: " + valid + ")";
       return std::nullopt;
     }
     return make_morphology(*family, split_words(s.substr(colon + 1), ','), error);

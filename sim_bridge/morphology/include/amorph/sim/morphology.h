@@ -48,7 +48,7 @@ enum class ResetNoise {
 // A site whose world z must stay above a height for the robot to stay healthy (NerveNet).
 struct SiteHeightCheck {
   std::string site;
-  double min_z = 0;                    // [m], exclusive
+  double min_z = 0;  // [m], exclusive
 };
 
 // How a step is scored and when an episode ends (facts.md 4.7). height = qpos[1] (rootz),
@@ -57,13 +57,13 @@ struct TaskRules {
   // reward = (x_after - x_before) / dt + alive_bonus - ctrl_cost * sum(a^2)
   double alive_bonus = 1.0;
   double ctrl_cost = 1e-3;
-  bool terminates = true;              // false: done is never set (the cheetahs)
+  bool terminates = true;  // false: done is never set (the cheetahs)
   // Healthy while every enabled check holds; unset optionals are not checked.
   std::optional<double> min_height, max_height;  // exclusive bounds on qpos[1] [m]
   std::optional<double> max_abs_angle;           // |qpos[2]| < this [rad]
   bool require_finite_bounded_state = false;     // finite, |qpos[2:]| and |qvel| < 100
   std::vector<SiteHeightCheck> site_heights;
-  int max_episode_steps = 1000;        // TimeLimit: a timeout truncates, it does not terminate
+  int max_episode_steps = 1000;  // TimeLimit: a timeout truncates, it does not terminate
 };
 
 // Limb-type one-hot: the first rule whose substring occurs in the body name sets that slot;
@@ -74,12 +74,12 @@ struct LimbTypeRule {
 };
 
 struct Morphology {
-  std::string name;                    // "walker_7_main", the file path, or "walker:left1,right1"
+  std::string name;  // "walker_7_main", the file path, or "walker:left1,right1"
   Family family = Family::kCustom;
-  std::string mjcf;                    // the complete MJCF document
-  std::string source_path;             // a user's file: compile from here so relative
-                                       // <include>s and meshes resolve; empty when generated
-  int type_slots = 4;                  // one-hot width: 4 (SMP) or 6 (NerveNet); features = 15 + slots
+  std::string mjcf;         // the complete MJCF document
+  std::string source_path;  // a user's file: compile from here so relative
+                            // <include>s and meshes resolve; empty when generated
+  int type_slots = 4;       // one-hot width: 4 (SMP) or 6 (NerveNet); features = 15 + slots
   std::vector<LimbTypeRule> limb_types;  // the reference's rules, quirks included
   // What the reference's rules meant where they match no body (humanoid_2d: the joint names it
   // tests are mapped to the bodies that carry them; NerveNet cheetahs: leg_k and headbody).
