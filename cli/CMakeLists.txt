@@ -16,6 +16,13 @@ target_link_libraries(amorph PRIVATE amorph_runtime amorph_cli_args)
 #   endif()
 # and main.cpp lists the commands under #ifdef AMORPH_HAVE_MORPHOLOGY.
 
+# sim_bridge/env: amorph rollout, amorph render.
+if(TARGET amorph_sim)
+  target_sources(amorph PRIVATE cmd_rollout.cpp cmd_render.cpp sim_driver.cpp)
+  target_link_libraries(amorph PRIVATE amorph_sim)
+  target_compile_definitions(amorph PRIVATE AMORPH_HAVE_SIM_ENV=1)
+endif()
+
 # runtime/node: amorph serve (the LCM policy node; builds without MuJoCo and the trainer).
 if(TARGET amorph_node)
   target_sources(amorph PRIVATE cmd_serve.cpp)

@@ -20,6 +20,11 @@ const Command kCommands[] = {
 #ifdef AMORPH_HAVE_BRIDGE
     {"sim", "run MuJoCo robots in real time against a policy node over LCM", run_sim},
 #endif
+#ifdef AMORPH_HAVE_SIM_ENV
+    {"rollout", "run a robot in MuJoCo (policy or random actions), dump steps as JSON lines",
+     run_rollout},
+    {"render", "draw a rollout as an SVG filmstrip (side view) to see the gait", run_render},
+#endif
 };
 
 void print_usage(FILE* out) {

@@ -521,10 +521,11 @@ TEST_F(EnvTest, ErrorUnnamedLimb) {
   EXPECT_NE(e.find("body #3 has no name"), std::string::npos) << e;
 }
 
-TEST_F(EnvTest, FixedHumanoidLimbTypesMatchJointNames) {
-  Morphology m = planar_morphology(testing::planar_replace_all("thigh1_joint", "right_hip"));
+TEST_F(EnvTest, FixedLimbTypesUseTheIntendedRulesOnlyWhenAsked) {
+  Morphology m = planar_morphology();
   m.family = Family::kHumanoid2d;
-  m.limb_types = {{"hip", 0}, {"knee", 1}, {"shoulder", 2}, {"elbow", 3}};
+  m.limb_types = {{"hip", 0}, {"knee", 1}, {"shoulder", 2}, {"elbow", 3}};  // joint names
+  m.intended_limb_types = {{"thigh", 0}, {"shin", 1}};
   auto reference = make_env(m);
   EXPECT_EQ(reference->limb_type_slots(), (std::vector<int>{-1, -1, -1}));
   const std::vector<float> t = observe(*reference);
@@ -533,7 +534,14 @@ TEST_F(EnvTest, FixedHumanoidLimbTypesMatchJointNames) {
   EnvOptions fixed;
   fixed.fixed_humanoid_limb_types = true;
   auto env = make_env(m, 1, fixed);
-  EXPECT_EQ(env->limb_type_slots(), (std::vector<int>{-1, 0, -1}));  // thigh's joint: right_hip
+  EXPECT_EQ(env->limb_type_slots(), (std::vector<int>{-1, 0, 1}));
+  EXPECT_EQ(observe(*env)[19 + 12], 1.0f);
+  // The humanoid switch leaves other families alone, and the NerveNet one is separate.
+  m.family = Family::kNerveNetFullCheetah;
+  EXPECT_EQ(make_env(m, 1, fixed)->limb_type_slots(), (std::vector<int>{-1, -1, -1}));
+  EnvOptions nervenet;
+  nervenet.fixed_nervenet_cheetah_limb_types = true;
+  EXPECT_EQ(make_env(m, 1, nervenet)->limb_type_slots(), (std::vector<int>{-1, 0, 1}));
 }
 
 }  // namespace

@@ -22,6 +22,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <string>
 
@@ -65,27 +66,42 @@ std::string join(const std::vector<int>& items) {
   return out + "]";
 }
 
-// MuJoCo compiles from files; the document goes in through a one-file virtual file system.
+mjModel* compile_text(const std::string& mjcf, char* message, int message_size);
+
+// MuJoCo compiles from files; a generated document goes in through a one-file virtual file
+// system.
 // mjVFS is ~2 MB (fixed name tables), so it lives on the heap for the duration of the compile.
-std::unique_ptr<mjModel, ModelDeleter> compile_mjcf(const std::string& mjcf, std::string* error) {
+std::unique_ptr<mjModel, ModelDeleter> compile_mjcf(const Morphology& morphology,
+                                                     std::string* error) {
+  char message[1024] = "";
+  mjModel* m = nullptr;
+  if (!morphology.source_path.empty()) {
+    // A user's file: compile it where it lies, so relative <include>s and meshes resolve.
+    m = mj_loadXML(morphology.source_path.c_str(), nullptr, message, sizeof message);
+  } else {
+    m = compile_text(morphology.mjcf, message, sizeof message);
+  }
+  if (!m) {
+    std::string text = message;
+    while (!text.empty() && (text.back() == '\n' || text.back() == ' ')) text.pop_back();
+    *error = "MuJoCo could not compile the MJCF: " + (text.empty() ? "no message" : text);
+  }
+  return std::unique_ptr<mjModel, ModelDeleter>(m);
+}
+
+mjModel* compile_text(const std::string& mjcf, char* message, int message_size) {
   auto vfs = std::make_unique<mjVFS>();
   mj_defaultVFS(vfs.get());
   const char* kFile = "amorph_model.xml";
   if (mj_makeEmptyFileVFS(vfs.get(), kFile, static_cast<int>(mjcf.size())) != 0) {
-    *error = "could not stage the MJCF for MuJoCo";
+    std::snprintf(message, message_size, "could not stage the MJCF in MuJoCo's file system");
     return nullptr;
   }
   const int index = mj_findFileVFS(vfs.get(), kFile);
   std::memcpy(vfs->filedata[index], mjcf.data(), mjcf.size());
-  char message[1024] = "";
-  mjModel* m = mj_loadXML(kFile, vfs.get(), message, sizeof message);
+  mjModel* m = mj_loadXML(kFile, vfs.get(), message, message_size);
   mj_deleteVFS(vfs.get());
-  if (!m) {
-    std::string text = message;
-    while (!text.empty() && (text.back() == '\n' || text.back() == ' ')) text.pop_back();
-    *error = "MuJoCo could not compile the MJCF: " + text;
-  }
-  return std::unique_ptr<mjModel, ModelDeleter>(m);
+  return m;
 }
 
 // numpy's quat2expmap from SMP's utils.py, operation for operation.
@@ -147,10 +163,6 @@ std::string Env::Impl::check_and_index() {
   const Morphology& morph = morphology;
   if (morph.type_slots < 1 || morph.type_slots > 16)
     return "type_slots must be in 1..16, got " + std::to_string(morph.type_slots);
-  for (const LimbTypeRule& rule : morph.limb_types)
-    if (rule.slot < 0 || rule.slot >= morph.type_slots)
-      return "limb-type rule '" + rule.substring + "' names slot " + std::to_string(rule.slot) +
-             ", outside 0.." + std::to_string(morph.type_slots - 1);
   if (morph.frame_skip < 1) return "frame_skip must be >= 1";
   if (morph.rules.max_episode_steps < 1) return "max_episode_steps must be >= 1";
 
@@ -236,29 +248,20 @@ std::string Env::Impl::check_and_index() {
       return "body " + body_name(m, i + 1) + ": joint " +
              joint_name(m, m->body_jntadr[i + 1]) + " has no motor";
 
-  // Limb types: the first rule whose substring occurs in the body name (the joint names in the
-  // fixed humanoid mode, see EnvOptions).
-  const bool by_joint =
-      options.fixed_humanoid_limb_types && morph.family == Family::kHumanoid2d;
-  type_slot.assign(n, -1);
-  for (int i = 0; i < n; ++i) {
-    const int b = i + 1;
-    for (const LimbTypeRule& rule : morph.limb_types) {
-      bool match = false;
-      if (by_joint) {
-        for (int j = m->body_jntadr[b]; j < m->body_jntadr[b] + m->body_jntnum[b]; ++j) {
-          const char* jn = mj_id2name(m, mjOBJ_JOINT, j);
-          match = match || (jn && std::string(jn).find(rule.substring) != std::string::npos);
-        }
-      } else {
-        match = limb_names[i].find(rule.substring) != std::string::npos;
-      }
-      if (match) {
-        type_slot[i] = rule.slot;
-        break;
-      }
-    }
-  }
+  // Limb types: the first rule whose substring occurs in the body name; the rules the reference
+  // meant where EnvOptions asks for them (see there).
+  const bool intended =
+      !morph.intended_limb_types.empty() &&
+      ((options.fixed_humanoid_limb_types && morph.family == Family::kHumanoid2d) ||
+       (options.fixed_nervenet_cheetah_limb_types &&
+        (morph.family == Family::kNerveNetHalfCheetah ||
+         morph.family == Family::kNerveNetFullCheetah)));
+  const std::vector<LimbTypeRule>& rules = intended ? morph.intended_limb_types : morph.limb_types;
+  for (const LimbTypeRule& rule : rules)
+    if (rule.slot < 0 || rule.slot >= morph.type_slots)
+      return "limb-type rule '" + rule.substring + "' names slot " + std::to_string(rule.slot) +
+             ", outside 0.." + std::to_string(morph.type_slots - 1);
+  for (int i = 0; i < n; ++i) type_slot.push_back(limb_type_slot(rules, limb_names[i]));
 
   for (const SiteHeightCheck& check : morph.rules.site_heights) {
     const int id = mj_name2id(m, mjOBJ_SITE, check.site.c_str());
@@ -286,7 +289,7 @@ EnvResult Env::create(const Morphology& morphology, uint64_t seed, const EnvOpti
   s.morphology = morphology;
   s.options = options;
   std::string error;
-  s.model = compile_mjcf(morphology.mjcf, &error);
+  s.model = compile_mjcf(morphology, &error);
   if (s.model) error = s.check_and_index();
   if (!error.empty()) {
     result.error = "morphology '" + morphology.name + "': " + error;

@@ -43,10 +43,12 @@ namespace amorph::sim {
 struct EnvOptions {
   // The reference matches humanoid limb types against body names with the strings 'hip',
   // 'knee', 'shoulder' and 'elbow', which are joint names, so every humanoid limb (torso
-  // included) gets an all-zero type vector. true: those rules are matched against the limb's
-  // joint name, as the reference evidently meant: thigh (hip) e0, shin (knee) e1, upper arm
-  // (shoulder) e2, lower arm (elbow) e3; the torso (abdomen joints) keeps zeros.
+  // included) gets an all-zero type vector. true: the morphology's intended_limb_types instead
+  // (the body carrying that joint: thigh e0, shin e1, upper arm e2, lower arm e3; torso zeros).
   bool fixed_humanoid_limb_types = false;
+  // Likewise the NerveNet HalfCheetah / FullCheetah rules test 'shin', but their shanks are
+  // named leg_k (and 'headbody' matches nothing): all-zero types. true: intended_limb_types.
+  bool fixed_nervenet_cheetah_limb_types = false;
   // The reference (mujoco-py after gym's do_simulation) reads body positions, orientations and
   // Jacobians as mj_step left them: computed in the last substep's forward pass, i.e. from the
   // state one substep before the end (Euler) or RK4's last stage, combined with the current
