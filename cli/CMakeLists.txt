@@ -16,6 +16,13 @@ target_link_libraries(amorph PRIVATE amorph_runtime amorph_cli_args)
 #   endif()
 # and main.cpp lists the commands under #ifdef AMORPH_HAVE_MORPHOLOGY.
 
+# sim_bridge/morphology: amorph morphologies, amorph xml.
+if(TARGET amorph_morphology)
+  target_sources(amorph PRIVATE cmd_morphologies.cpp cmd_xml.cpp)
+  target_link_libraries(amorph PRIVATE amorph_morphology)
+  target_compile_definitions(amorph PRIVATE AMORPH_HAVE_MORPHOLOGY=1)
+endif()
+
 # sim_bridge/env: amorph rollout, amorph render.
 if(TARGET amorph_sim)
   target_sources(amorph PRIVATE cmd_rollout.cpp cmd_render.cpp sim_driver.cpp)

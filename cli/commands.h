@@ -20,6 +20,10 @@ int run_serve(int argc, char** argv);  // cmd_serve.cpp: the LCM policy node
 #ifdef AMORPH_HAVE_BRIDGE
 int run_sim(int argc, char** argv);    // cmd_sim.cpp: MuJoCo robots over LCM
 #endif
+#ifdef AMORPH_HAVE_MORPHOLOGY
+int run_morphologies(int argc, char** argv);
+int run_xml(int argc, char** argv);
+#endif
 #ifdef AMORPH_HAVE_SIM_ENV
 int run_rollout(int argc, char** argv);
 int run_render(int argc, char** argv);

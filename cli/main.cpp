@@ -20,6 +20,11 @@ const Command kCommands[] = {
 #ifdef AMORPH_HAVE_BRIDGE
     {"sim", "run MuJoCo robots in real time against a policy node over LCM", run_sim},
 #endif
+#ifdef AMORPH_HAVE_MORPHOLOGY
+    {"morphologies", "list the named robot bodies, or a suite's train/test split",
+     run_morphologies},
+    {"xml", "print a morphology's MJCF (or --summary: limbs, limb types, task rules)", run_xml},
+#endif
 #ifdef AMORPH_HAVE_SIM_ENV
     {"rollout", "run a robot in MuJoCo (policy or random actions), dump steps as JSON lines",
      run_rollout},

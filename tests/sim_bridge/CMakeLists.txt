@@ -11,3 +11,16 @@ if(TARGET amorph_sim)
   target_compile_definitions(sim_env_cli_test PRIVATE AMORPH_BINARY="$<TARGET_FILE:amorph>")
   add_dependencies(sim_env_cli_test amorph)
 endif()
+
+# morphology (sim_bridge/morphology): every generated model compiled by MuJoCo and checked
+# against facts.md; suites, limb types, task rules, one-line variants, user files; the CLI's exit
+# codes.
+if(TARGET amorph_morphology)
+  amorph_test(sim_morphology_test LABEL sim_bridge SOURCES morphology_test.cpp
+              LIBS amorph_morphology mujoco::mujoco)
+endif()
+if(TARGET amorph_morphology AND TARGET amorph)
+  add_test(NAME sim_morphology_cli_test
+           COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/morphology_cli_test.sh $<TARGET_FILE:amorph>)
+  set_tests_properties(sim_morphology_cli_test PROPERTIES LABELS sim_bridge TIMEOUT 60)
+endif()
