@@ -29,6 +29,9 @@
 
 namespace amorph::node {
 
+// LCM's multicast group with ttl=0: packets never leave this host.
+inline constexpr const char* kDefaultLcmUrl = "udpm://239.255.76.67:7667?ttl=0";
+
 inline constexpr const char* kObservationChannel = "AMORPH_OBS";
 inline constexpr const char* kActionChannel = "AMORPH_ACT";
 inline constexpr const char* kMorphologyChannel = "AMORPH_MORPH";

@@ -42,9 +42,6 @@ struct ReceiveBuffer;
 
 namespace amorph::node {
 
-// LCM's multicast group with ttl=0: packets never leave this host.
-inline constexpr const char* kDefaultLcmUrl = "udpm://239.255.76.67:7667?ttl=0";
-
 struct NodeOptions {
   std::string lcm_url = kDefaultLcmUrl;  // ignored with a borrowed LCM
   int max_limbs = 32;                    // the largest robot served

@@ -1,0 +1,129 @@
+// amorph sim: MuJoCo robots in real time (or lockstep) against a policy node over LCM; a summary
+// per robot at the end (a table, or JSON with --json). See sim_bridge/bridge/.../bridge.h.
+#include <signal.h>
+
+#include <cmath>
+#include <cstdio>
+#include <string>
+
+#include "amorph/sim/bridge.h"
+#include "args.h"
+#include "commands.h"
+#include "json.h"
+#include "percentiles.h"
+
+namespace amorph::cli {
+namespace {
+
+std::atomic<bool> g_stop{false};
+void on_stop_signal(int) { g_stop.store(true); }
+
+void drops_json(Json& j, const uint64_t (&drops)[node::kDropReasons]) {
+  j.begin_object();
+  for (int i = 1; i < node::kDropReasons; ++i)
+    if (drops[i]) j.field(node::to_string(static_cast<node::Drop>(i)), drops[i]);
+  j.end_object();
+}
+
+}  // namespace
+
+int run_sim(int argc, char** argv) {
+  ArgParser args(
+      "amorph sim",
+      "Run robots in MuJoCo under a policy node (amorph serve) over LCM: every control step each "
+      "robot\npublishes its observation and applies the action that arrived before the next "
+      "step's deadline,\nor holds its last action and counts a deadline miss.",
+      "The run is round(rate x seconds) control steps; each advances every robot by its own\n"
+      "simulated dt. --lockstep waits for every answer (or --policy-timeout-ms) instead of the\n"
+      "wall clock: for evaluation, as fast as the policy allows. Robot r has robot id\n"
+      "--robot-id-base + r; its morphology is announced at start and every --announce-seconds.\n"
+      "--json: {\"robots\": [{\"env\", \"robot_id\", \"limbs\", \"steps\", \"answered\",\n"
+      "\"deadline_misses\", \"rtt_p50_us\", \"rtt_p99_us\", \"rtt_max_us\", \"return\", \"episodes\",\n"
+      "\"dropped\"}], \"control_steps\", \"overruns\", \"wall_s\", ...}; \"return\" is the sum of\n"
+      "rewards over the run; rtt_* are null when nothing was answered. SIGINT/SIGTERM end the run\n"
+      "early with a summary. Use udpm only with ttl=0 inside a network namespace (docs/lcm.md).");
+  args.option("--envs", "A,B,...", "morphology names or MJCF paths, one robot each", "", true);
+  args.option("--rate", "HZ", "control steps per second (wall clock)", "500");
+  args.option("--seconds", "S", "run length, with --rate the number of steps", "10");
+  args.option("--lcm-url", "URL", "LCM provider", node::kDefaultLcmUrl);
+  args.option("--policy-timeout-ms", "MS", "lockstep: longest wait for one step's answers", "100");
+  args.option("--seed", "N", "robot r's env seed is N + r", "0");
+  args.option("--robot-id-base", "ID", "robot id of the first robot", "0");
+  args.option("--announce-seconds", "S", "seconds between morphology announcements", "1");
+  args.option("--cpu", "C", "pin the loop to CPU C (-1: do not pin)", "-1");
+  args.flag("--lockstep", "wait for every answer instead of the wall clock");
+  args.flag("--json", "the summary as one JSON object on stdout");
+  if (!args.parse(argc, argv)) return args.exit_code();
+  sim::BridgeOptions o;
+  o.envs = args.string_list("--envs");
+  o.rate_hz = args.number("--rate");
+  o.seconds = args.number("--seconds");
+  o.lcm_url = args.str("--lcm-url");
+  o.policy_timeout_ms = args.number("--policy-timeout-ms");
+  o.seed = static_cast<uint64_t>(args.integer("--seed"));
+  o.robot_id_base = static_cast<int32_t>(args.integer("--robot-id-base"));
+  o.announce_period_s = args.number("--announce-seconds");
+  o.cpu = static_cast<int>(args.integer("--cpu"));
+  o.lockstep = args.set("--lockstep");
+  if (args.failed()) return 2;
+  if (o.envs.empty()) return args.usage_error("--envs needs at least one morphology");
+  if (!(o.rate_hz > 0 && o.rate_hz <= 100000)) return args.usage_error("--rate must be in (0, 1e5]");
+  if (!(o.seconds >= 0 && o.seconds <= 1e6)) return args.usage_error("--seconds must be in [0, 1e6]");
+  if (!(o.policy_timeout_ms >= 0)) return args.usage_error("--policy-timeout-ms must be >= 0");
+  if (!(o.announce_period_s > 0)) return args.usage_error("--announce-seconds must be > 0");
+
+  sim::BridgeResult created = sim::SimBridge::create(o);
+  if (!created.ok()) {
+    std::fprintf(stderr, "amorph sim: %s\n", created.error.c_str());
+    return 1;
+  }
+  struct sigaction sa {};
+  sa.sa_handler = on_stop_signal;
+  sigaction(SIGINT, &sa, nullptr);
+  sigaction(SIGTERM, &sa, nullptr);
+  const sim::BridgeReport report = created.bridge->run(&g_stop);
+
+  if (args.set("--json")) {
+    Json j;
+    j.begin_object().key("robots").begin_array();
+    for (const sim::RobotReport& r : report.robots) {
+      const Percentiles p = percentiles(r.rtt_us);
+      const double none = std::nan("");
+      j.begin_object();
+      j.field("env", r.env).field("robot_id", r.robot_id).field("limbs", r.limbs);
+      j.field("steps", r.steps).field("answered", r.answered);
+      j.field("deadline_misses", r.deadline_misses);
+      j.field("rtt_p50_us", p.count ? p.p50 : none).field("rtt_p99_us", p.count ? p.p99 : none);
+      j.field("rtt_max_us", p.count ? p.max : none).field("rtt_samples", p.count);
+      j.field("return", r.total_return).field("episodes", r.episodes);
+      j.key("dropped");
+      drops_json(j, r.drops);
+      j.end_object();
+    }
+    j.end_array();
+    j.field("rate_hz", o.rate_hz).field("lockstep", o.lockstep);
+    j.field("control_steps", report.control_steps).field("overruns", report.overruns);
+    j.field("wall_s", report.wall_s).field("foreign_actions", report.foreign_actions);
+    j.key("dropped");
+    drops_json(j, report.drops);
+    j.end_object();
+    std::printf("%s\n", j.str().c_str());
+  } else {
+    std::printf("%lld control steps in %.2f s (%s, %.0f Hz), %lld overruns\n",
+                static_cast<long long>(report.control_steps), report.wall_s,
+                o.lockstep ? "lockstep" : "real time", o.rate_hz,
+                static_cast<long long>(report.overruns));
+    std::printf("%-26s %5s %7s %7s %7s %9s %9s %9s %10s\n", "env", "limbs", "steps", "misses",
+                "miss %", "rtt p50", "rtt p99", "rtt max", "return");
+    for (const sim::RobotReport& r : report.robots) {
+      const Percentiles p = percentiles(r.rtt_us);
+      std::printf("%-26s %5d %7lld %7lld %7.2f %9.1f %9.1f %9.1f %10.2f\n", r.env.c_str(), r.limbs,
+                  static_cast<long long>(r.steps), static_cast<long long>(r.deadline_misses),
+                  r.steps ? 100.0 * r.deadline_misses / r.steps : 0.0, p.p50, p.p99, p.max,
+                  r.total_return);
+    }
+  }
+  return 0;
+}
+
+}  // namespace amorph::cli

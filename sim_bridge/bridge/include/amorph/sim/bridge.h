@@ -1,0 +1,125 @@
+// SimBridge: robots simulated in MuJoCo and controlled over LCM by a policy node (`amorph serve`):
+// what `amorph sim` runs, and the robot side of the message contract in schemas/*.lcm.
+//
+// Every control step, each robot applies its current action, steps its Env, and publishes its
+// observation_t (sequence numbers start at the wall clock in microseconds, so a restarted bridge
+// continues above its last run). Real time (default): steps are 1/rate_hz of wall time apart;
+// the action answering step k must arrive before step k+1 starts (its deadline), otherwise the
+// robot holds its last action and counts a deadline miss. Lockstep: each step waits until every
+// robot is answered or policy_timeout_ms has passed (misses counted the same way), then the next
+// step starts at once: as fast as the policy allows, and a dead node cannot hang it.
+// Either way the run is round(rate_hz x seconds) control steps; each advances every robot by its
+// own Env::dt() of simulated time.
+// Every robot's morphology_t is announced at start and every announce_period_s, so a node that
+// (re)starts mid-run learns the bodies.
+// Actions are checked (messages.h) and matched by robot id and sequence: an answer to an older
+// step (late), a second answer (duplicate), an answer to a step not yet published, or one with
+// the wrong limb count is dropped and counted per robot; actions for robot ids this bridge does
+// not run are ignored (another bridge's) and counted as foreign.
+//
+// Threads: run() uses the calling thread only (it steps, publishes and handles LCM in one loop;
+// round-trip times are taken when the loop handles the answer). Ownership: the bridge owns its
+// Envs and its LCM instance, or borrows one that must outlive it and on which nobody else calls
+// handle() during run(). Cost: create() compiles every MJCF (milliseconds per robot, allocates);
+// run() allocates only to record round-trip samples (reserved up front for the run's length).
+// Failure: create() returns an error naming the morphology or the LCM URL at fault.
+#pragma once
+
+#include <atomic>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "amorph/node/messages.h"
+#include "amorph/sim/env.h"
+
+namespace lcm {
+class LCM;
+class Subscription;
+struct ReceiveBuffer;
+}  // namespace lcm
+
+namespace amorph::sim {
+
+struct BridgeOptions {
+  std::vector<std::string> envs;      // morphology names or MJCF paths: one robot each
+  double rate_hz = 500;               // control steps per second of wall time
+  double seconds = 10;                // with rate_hz: the number of control steps
+  bool lockstep = false;
+  double policy_timeout_ms = 100;     // lockstep: the longest wait for one step's answers
+  std::string lcm_url = node::kDefaultLcmUrl;
+  uint64_t seed = 0;                  // robot r's Env seed is seed + r
+  int32_t robot_id_base = 0;          // robot r is robot id robot_id_base + r
+  double announce_period_s = 1.0;
+  int cpu = -1;                       // pin the calling thread during run() (-1: do not)
+};
+
+struct RobotReport {
+  std::string env;
+  int32_t robot_id = 0;
+  int limbs = 0;
+  int64_t steps = 0;                  // observations published
+  int64_t answered = 0;               // answered before their deadline (applied)
+  int64_t deadline_misses = 0;        // steps not answered by their deadline: last action held
+  // [us] publish to handling of the first answer to each observation, on time or late.
+  std::vector<double> rtt_us;
+  double total_return = 0;            // sum of rewards over the run (across episodes)
+  int64_t episodes = 0;               // episodes that ended (terminated or truncated)
+  uint64_t drops[node::kDropReasons] = {};  // this robot's actions refused, by reason
+};
+
+struct BridgeReport {
+  std::vector<RobotReport> robots;
+  int64_t control_steps = 0;          // steps run (fewer than planned if stopped early)
+  int64_t overruns = 0;               // real time: steps that started after their slot ended
+  double wall_s = 0;
+  uint64_t foreign_actions = 0;       // well-formed actions for robot ids not in this bridge
+  uint64_t drops[node::kDropReasons] = {};  // actions refused before a robot could be named
+};
+
+class SimBridge;
+struct BridgeResult {
+  std::unique_ptr<SimBridge> bridge;  // null on failure
+  std::string error;
+  bool ok() const { return bridge != nullptr; }
+};
+
+class SimBridge {
+ public:
+  static BridgeResult create(const BridgeOptions& options, lcm::LCM* borrowed_lcm = nullptr);
+
+  // Runs every control step (or until *stop becomes true) and reports. Call once.
+  BridgeReport run(const std::atomic<bool>* stop = nullptr);
+
+  int robots() const;
+  const Env& env(int robot) const;
+  const BridgeOptions& options() const { return options_; }
+
+  ~SimBridge();
+  SimBridge(const SimBridge&) = delete;
+  SimBridge& operator=(const SimBridge&) = delete;
+
+ private:
+  struct Robot;
+  SimBridge();
+  void on_action(const lcm::ReceiveBuffer* rbuf, const std::string& channel);
+  // Handles LCM until deadline_ns (CLOCK_MONOTONIC), or in lockstep until every robot answered.
+  void pump_until(int64_t deadline_ns, bool until_all_answered);
+  bool all_answered() const;
+  void announce();
+  void close_deadline();  // the current step's unanswered observations become misses
+
+  BridgeOptions options_;
+  std::unique_ptr<lcm::LCM> owned_lcm_;
+  lcm::LCM* lcm_ = nullptr;
+  lcm::Subscription* sub_ = nullptr;
+  std::vector<std::unique_ptr<Robot>> robots_;
+  amorph_lcm::action_t action_{};     // decode target, capacity for the largest robot
+  int max_limbs_ = 0;
+  int64_t sequence_base_ = 0;
+  int64_t current_step_ = -1;         // the step whose answers are awaited
+  BridgeReport report_;
+};
+
+}  // namespace amorph::sim

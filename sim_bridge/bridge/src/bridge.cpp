@@ -1,0 +1,257 @@
+#include "amorph/sim/bridge.h"
+
+#include <poll.h>
+#include <time.h>
+
+#include <array>
+#include <cmath>
+
+#include <lcm/lcm-cpp.hpp>
+
+#include "amorph/node/policy_node.h"  // monotonic_ns, pin_this_thread
+
+namespace amorph::sim {
+
+using node::Drop;
+using node::monotonic_ns;
+
+struct SimBridge::Robot {
+  std::unique_ptr<Env> env;
+  int32_t id = 0;
+  int limbs = 0, features = 0;
+  int64_t morphology_hash = 0;
+  std::vector<float> action;              // (limbs) applied at every step until replaced
+  amorph_lcm::observation_t observation{};
+  std::vector<uint8_t> observation_wire;  // encoded observation_t
+  int observation_bytes = 0;
+  std::vector<uint8_t> announcement_wire; // encoded morphology_t, the same all run
+  // The last kRing observations sent: to time answers and to tell late from duplicate.
+  static constexpr int kRing = 256;
+  struct Sent {
+    int64_t sequence = -1;
+    int64_t sent_ns = 0;
+    bool answered = false;
+  };
+  std::array<Sent, kRing> sent;
+  bool current_answered = false;          // the awaited step is answered (and applied)
+  RobotReport report;
+};
+
+SimBridge::SimBridge() = default;
+
+SimBridge::~SimBridge() {
+  if (lcm_ && sub_) lcm_->unsubscribe(sub_);
+}
+
+int SimBridge::robots() const { return static_cast<int>(robots_.size()); }
+const Env& SimBridge::env(int robot) const { return *robots_[static_cast<size_t>(robot)]->env; }
+
+BridgeResult SimBridge::create(const BridgeOptions& options, lcm::LCM* borrowed_lcm) {
+  BridgeResult r;
+  if (options.envs.empty()) {
+    r.error = "no robots: name at least one morphology";
+    return r;
+  }
+  if (!(options.rate_hz > 0) || !(options.seconds >= 0) || !(options.policy_timeout_ms >= 0) ||
+      !(options.announce_period_s > 0)) {
+    r.error = "rate_hz and announce_period_s must be > 0, seconds and policy_timeout_ms >= 0";
+    return r;
+  }
+  std::unique_ptr<SimBridge> b(new SimBridge());
+  b->options_ = options;
+  for (size_t i = 0; i < options.envs.size(); ++i) {
+    std::string error;
+    std::optional<Morphology> m = resolve_morphology(options.envs[i], &error);
+    if (!m) {
+      r.error = "robot " + std::to_string(i) + ": unknown morphology '" + options.envs[i] + "'" +
+                (error.empty() ? "" : ": " + error);
+      return r;
+    }
+    EnvResult e = Env::create(*m, options.seed + i);
+    if (!e.ok()) {
+      r.error = "robot " + std::to_string(i) + " ('" + options.envs[i] + "'): " + e.error;
+      return r;
+    }
+    auto robot = std::make_unique<Robot>();
+    robot->env = std::move(e.env);
+    const Env& env = *robot->env;
+    robot->id = options.robot_id_base + static_cast<int32_t>(i);
+    robot->limbs = env.limbs();
+    robot->features = env.features_per_limb();
+    robot->morphology_hash =
+        node::morphology_hash(env.limb_names(), env.parents(), robot->features);
+    robot->action.assign(static_cast<size_t>(robot->limbs), 0.0f);
+    amorph_lcm::observation_t& o = robot->observation;
+    o.n_limbs = robot->limbs;
+    o.features_per_limb = robot->features;
+    o.n_tokens = robot->limbs * robot->features;
+    o.robot_id = robot->id;
+    o.morphology_hash = robot->morphology_hash;
+    o.tokens.assign(static_cast<size_t>(o.n_tokens), 0.0f);
+    robot->observation_bytes = node::observation_bytes(o.n_tokens);
+    robot->observation_wire.resize(static_cast<size_t>(robot->observation_bytes));
+    amorph_lcm::morphology_t a{};
+    a.n_limbs = robot->limbs;
+    a.robot_id = robot->id;
+    a.features_per_limb = robot->features;
+    a.morphology_hash = robot->morphology_hash;
+    a.name = env.morphology().name.substr(0, node::kMaxNameBytes);
+    a.limb_names = env.limb_names();
+    a.parents = env.parents();
+    robot->announcement_wire.resize(static_cast<size_t>(a.getEncodedSize()));
+    a.encode(robot->announcement_wire.data(), 0, static_cast<int>(robot->announcement_wire.size()));
+    robot->report.env = options.envs[i];
+    robot->report.robot_id = robot->id;
+    robot->report.limbs = robot->limbs;
+    b->max_limbs_ = std::max(b->max_limbs_, robot->limbs);
+    b->robots_.push_back(std::move(robot));
+  }
+  node::reserve_action(&b->action_, b->max_limbs_);
+  if (borrowed_lcm) {
+    b->lcm_ = borrowed_lcm;
+  } else {
+    b->owned_lcm_ = std::make_unique<lcm::LCM>(options.lcm_url);
+    b->lcm_ = b->owned_lcm_.get();
+  }
+  if (!b->lcm_->good()) {
+    r.error = "LCM did not start on '" + options.lcm_url +
+              "' (udpm needs a multicast route: see docs/lcm.md)";
+    return r;
+  }
+  b->sub_ = b->lcm_->subscribe(node::kActionChannel, &SimBridge::on_action, b.get());
+  timespec wall;
+  clock_gettime(CLOCK_REALTIME, &wall);
+  b->sequence_base_ = static_cast<int64_t>(wall.tv_sec) * 1'000'000 + wall.tv_nsec / 1000;
+  r.bridge = std::move(b);
+  return r;
+}
+
+void SimBridge::on_action(const lcm::ReceiveBuffer* rbuf, const std::string&) {
+  const int64_t now = monotonic_ns();
+  const Drop d = node::decode_action(rbuf->data, rbuf->data_size, max_limbs_, &action_);
+  if (d != Drop::kNone) {
+    ++report_.drops[static_cast<int>(d)];
+    return;
+  }
+  const int64_t index = static_cast<int64_t>(action_.robot_id) - options_.robot_id_base;
+  if (index < 0 || index >= static_cast<int64_t>(robots_.size())) {
+    ++report_.foreign_actions;
+    return;
+  }
+  Robot& r = *robots_[static_cast<size_t>(index)];
+  auto refuse = [&](Drop why) { ++r.report.drops[static_cast<int>(why)]; };
+  if (action_.n_limbs != r.limbs) return refuse(Drop::kMorphologyMismatch);
+  const int64_t step = action_.sequence - sequence_base_;
+  if (step > current_step_) return refuse(Drop::kUnexpectedSequence);
+  if (step < 0 || current_step_ - step >= Robot::kRing) return refuse(Drop::kStale);
+  Robot::Sent& s = r.sent[static_cast<size_t>(step % Robot::kRing)];
+  if (s.sequence != action_.sequence) return refuse(Drop::kStale);
+  if (s.answered) return refuse(Drop::kDuplicate);
+  s.answered = true;
+  r.report.rtt_us.push_back(static_cast<double>(now - s.sent_ns) * 1e-3);
+  if (step != current_step_ || r.current_answered) return refuse(Drop::kStale);  // late
+  r.action.assign(action_.actions.begin(), action_.actions.end());
+  r.current_answered = true;
+  ++r.report.answered;
+}
+
+bool SimBridge::all_answered() const {
+  for (const auto& r : robots_)
+    if (!r->current_answered) return false;
+  return true;
+}
+
+void SimBridge::pump_until(int64_t deadline_ns, bool until_all_answered) {
+  const int fd = lcm_->getFileno();
+  pollfd p{fd, POLLIN, 0};
+  while (!(until_all_answered && all_answered())) {
+    const int64_t remaining = deadline_ns - monotonic_ns();
+    if (remaining <= 0) break;
+    timespec ts{static_cast<time_t>(remaining / 1'000'000'000),
+                static_cast<long>(remaining % 1'000'000'000)};
+    if (ppoll(&p, 1, &ts, nullptr) > 0) lcm_->handle();
+  }
+  // What arrived by the deadline counts, even if the loop was late to look.
+  timespec zero{0, 0};
+  while (!(until_all_answered && all_answered()) && ppoll(&p, 1, &zero, nullptr) > 0)
+    lcm_->handle();
+}
+
+void SimBridge::close_deadline() {
+  for (auto& r : robots_)
+    if (!r->current_answered) ++r->report.deadline_misses;
+}
+
+void SimBridge::announce() {
+  for (auto& r : robots_)
+    lcm_->publish(node::kMorphologyChannel, r->announcement_wire.data(),
+                  static_cast<unsigned>(r->announcement_wire.size()));
+}
+
+BridgeReport SimBridge::run(const std::atomic<bool>* stop) {
+  if (options_.cpu >= 0) node::pin_this_thread(options_.cpu);
+  const int64_t steps = std::llround(options_.rate_hz * options_.seconds);
+  const int64_t period_ns = std::llround(1e9 / options_.rate_hz);
+  const int64_t announce_ns = std::llround(options_.announce_period_s * 1e9);
+  const int64_t timeout_ns = std::llround(options_.policy_timeout_ms * 1e6);
+  for (auto& r : robots_) r->report.rtt_us.reserve(static_cast<size_t>(steps));
+
+  announce();
+  const int64_t start = monotonic_ns();
+  int64_t t0 = start, next_announce = start + announce_ns;
+  int64_t k = 0;
+  for (; k < steps; ++k) {
+    if (stop && stop->load(std::memory_order_relaxed)) break;
+    if (k > 0) {
+      if (!options_.lockstep) pump_until(t0 + k * period_ns, false);
+      close_deadline();
+    }
+    for (auto& r : robots_) {
+      const StepResult res = r->env->step(r->action.data());
+      r->report.total_return += res.reward;
+      if (res.done()) {
+        ++r->report.episodes;
+        r->env->reset();
+      }
+      r->env->observe(r->observation.tokens.data());
+      r->observation.sequence = sequence_base_ + k;
+      r->observation.utime = monotonic_ns() / 1000;
+      r->observation.encode(r->observation_wire.data(), 0, r->observation_bytes);
+      r->current_answered = false;
+    }
+    current_step_ = k;
+    // Publish in a burst after stepping every robot, so that the node can batch them and the
+    // loop is back in pump_until() while the answers arrive.
+    for (auto& r : robots_) {
+      Robot::Sent& s = r->sent[static_cast<size_t>(k % Robot::kRing)];
+      s.sequence = sequence_base_ + k;
+      s.answered = false;
+      s.sent_ns = monotonic_ns();
+      lcm_->publish(node::kObservationChannel, r->observation_wire.data(),
+                    static_cast<unsigned>(r->observation_bytes));
+      ++r->report.steps;
+    }
+    const int64_t now = monotonic_ns();
+    if (now >= next_announce) {
+      announce();
+      next_announce = now + announce_ns;
+    }
+    if (options_.lockstep) {
+      pump_until(now + timeout_ns, true);
+    } else if (now > t0 + (k + 1) * period_ns) {
+      // This step overran its slot: the next starts at once (its deadline already passed).
+      ++report_.overruns;
+      if (now > t0 + (k + 2) * period_ns) t0 = now - (k + 1) * period_ns;  // do not burst
+    }
+  }
+  if (k > 0) {
+    if (!options_.lockstep) pump_until(t0 + k * period_ns, false);
+    close_deadline();
+  }
+  report_.control_steps = k;
+  report_.wall_s = static_cast<double>(monotonic_ns() - start) * 1e-9;
+  for (auto& r : robots_) report_.robots.push_back(r->report);
+  return report_;
+}
+
+}  // namespace amorph::sim

@@ -1,0 +1,283 @@
+// The sim bridge against a policy node, both in this process on udpm inside a network namespace
+// the test makes (netns.h): lockstep control equals a closed loop run directly with Session::act;
+// the node killed and restarted mid-run (the bridge holds the last action, counts misses, and
+// control resumes once the node learns the bodies again); duplicate, late, future, misshapen and
+// foreign actions from a misbehaving node are ignored and counted.
+#include <gtest/gtest.h>
+
+#include <thread>
+
+#include <lcm/lcm-cpp.hpp>
+
+#include "amorph/node/policy_node.h"
+#include "amorph/session.h"
+#include "amorph/sim/bridge.h"
+#include "lcm/netns.h"
+#include "support/random_policy.h"
+#include "support/tolerance.h"
+
+namespace amorph {
+namespace {
+
+using namespace std::chrono_literals;
+using node::Drop;
+
+const std::vector<std::string> kBodies = {"walker_7_main", "humanoid_2d_9_full",
+                                          "cheetah_4_front", "hopper_3"};
+
+std::shared_ptr<const Policy> test_policy() {
+  auto bytes = testing::random_policy_bytes(testing::paper_actor_config(), 31);
+  return Policy::load_buffer(bytes.data(), bytes.size()).policy;
+}
+
+// The reference: each robot's closed loop run directly, as the bridge runs it in lockstep
+// (step k applies the answer to observation k - 1; step 0 applies zeros).
+double closed_loop_return(const std::string& body, uint64_t seed, int64_t steps,
+                          const std::shared_ptr<const Policy>& policy, float constant = NAN) {
+  std::string error;
+  auto m = sim::resolve_morphology(body, &error);
+  EXPECT_TRUE(m.has_value()) << error;
+  auto env = sim::Env::create(*m, seed);
+  EXPECT_TRUE(env.ok()) << env.error;
+  const int n = env.env->limbs();
+  auto s = Session::create(policy, n);
+  std::vector<float> tokens(static_cast<size_t>(n) * env.env->features_per_limb());
+  std::vector<float> action(static_cast<size_t>(n), 0.0f);
+  double ret = 0;
+  for (int64_t k = 0; k < steps; ++k) {
+    auto r = env.env->step(action.data());
+    ret += r.reward;
+    if (r.done()) env.env->reset();
+    env.env->observe(tokens.data());
+    if (std::isnan(constant)) {
+      EXPECT_EQ(s.session->act(tokens.data(), n, action.data()), ActStatus::kOk);
+    } else {
+      action.assign(action.size(), constant);
+    }
+  }
+  return ret;
+}
+
+class BridgeNetns : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    const std::string netns = testing::enter_private_network_namespace();
+    ASSERT_EQ(netns, "") << netns;
+    ASSERT_TRUE(testing::only_loopback()) << "refusing udpm outside a private namespace";
+    policy_ = test_policy();
+    ASSERT_TRUE(policy_);
+  }
+  std::unique_ptr<node::PolicyNode> start_node() {
+    node::NodeOptions o;
+    o.lcm_url = testing::kNamespacedUdpm;
+    auto r = node::PolicyNode::create(policy_, o);
+    EXPECT_TRUE(r.ok()) << r.error;
+    if (r.ok()) r.node->start();
+    return std::move(r.node);
+  }
+  sim::BridgeOptions options(double rate, double seconds, bool lockstep) {
+    sim::BridgeOptions o;
+    o.envs = kBodies;
+    o.rate_hz = rate;
+    o.seconds = seconds;
+    o.lockstep = lockstep;
+    o.lcm_url = testing::kNamespacedUdpm;
+    o.seed = 40;
+    return o;
+  }
+  std::shared_ptr<const Policy> policy_;
+};
+
+TEST_F(BridgeNetns, LockstepEqualsTheClosedLoopRunDirectly) {
+  auto node = start_node();
+  ASSERT_TRUE(node);
+  auto o = options(200, 1.0, true);  // 200 steps
+  o.policy_timeout_ms = 2000;        // generous: a miss here would be a failure, not noise
+  auto b = sim::SimBridge::create(o);
+  ASSERT_TRUE(b.ok()) << b.error;
+  const sim::BridgeReport rep = b.bridge->run();
+  ASSERT_EQ(rep.robots.size(), kBodies.size());
+  EXPECT_EQ(rep.control_steps, 200);
+  for (size_t r = 0; r < kBodies.size(); ++r) {
+    const sim::RobotReport& rr = rep.robots[r];
+    EXPECT_EQ(rr.steps, 200) << rr.env;
+    EXPECT_EQ(rr.deadline_misses, 0) << rr.env;
+    EXPECT_EQ(rr.answered, 200) << rr.env;
+    EXPECT_EQ(rr.rtt_us.size(), 200u);
+    const double want = closed_loop_return(kBodies[r], 40 + r, 200, policy_);
+    EXPECT_NEAR(rr.total_return, want, 1e-9 * std::max(1.0, std::abs(want))) << rr.env;
+  }
+  // Every body was announced and served under its own id.
+  EXPECT_GE(node->stats().announcements, kBodies.size());
+  EXPECT_EQ(node->stats().answered, 200 * kBodies.size());
+}
+
+TEST_F(BridgeNetns, NodeKilledAndRestartedMidRunTheSimHoldsAndControlResumes) {
+  auto node = start_node();
+  ASSERT_TRUE(node);
+  auto o = options(100, 2.0, false);  // 200 steps, 10 ms deadlines
+  o.announce_period_s = 0.1;
+  auto b = sim::SimBridge::create(o);
+  ASSERT_TRUE(b.ok()) << b.error;
+  std::atomic<uint64_t> answered_before_kill{0}, announcements_after_restart{0};
+  std::thread chaos([&] {
+    std::this_thread::sleep_for(500ms);
+    answered_before_kill = node->stats().answered;
+    node.reset();  // the node dies: threads stopped, LCM closed
+    std::this_thread::sleep_for(500ms);
+    node = start_node();
+    std::this_thread::sleep_for(700ms);
+    if (node) announcements_after_restart = node->stats().announcements;
+  });
+  const sim::BridgeReport rep = b.bridge->run();
+  chaos.join();
+  ASSERT_TRUE(node);
+  EXPECT_GT(answered_before_kill.load(), 0u);
+  EXPECT_GT(announcements_after_restart.load(), 0u) << "the restarted node learnt no bodies";
+  for (const sim::RobotReport& r : rep.robots) {
+    EXPECT_EQ(r.steps, 200) << r.env;
+    // About 50 steps had no node; allow for start-up and a loaded machine, but control must
+    // have come back for most of the remaining ~150.
+    EXPECT_GE(r.deadline_misses, 40) << r.env;
+    EXPECT_LE(r.deadline_misses, 120) << r.env;
+    EXPECT_GE(r.answered, 80) << r.env;
+    EXPECT_EQ(r.answered + r.deadline_misses, r.steps) << r.env;
+  }
+  EXPECT_GT(node->stats().answered, 0u) << "the restarted node answered nothing";
+}
+
+// A node that misbehaves on purpose: answers everything twice (the second with other values),
+// one step in ten too late, and sends a future sequence, a wrong limb count, garbage and an
+// action for a robot that does not exist.
+class MisbehavingNode {
+ public:
+  explicit MisbehavingNode(int32_t robot_limbs) : lcm_(testing::kNamespacedUdpm), limbs_(robot_limbs) {
+    sub_ = lcm_.subscribe(node::kObservationChannel, &MisbehavingNode::on_obs, this);
+    thread_ = std::thread([this] {
+      while (!stop_) lcm_.handleTimeout(10);
+    });
+  }
+  ~MisbehavingNode() {
+    stop_ = true;
+    thread_.join();
+    lcm_.unsubscribe(sub_);
+  }
+  bool good() { return lcm_.good(); }
+  int64_t first_sequence = -1;
+
+ private:
+  void answer(int32_t robot, int64_t seq, int n, float value) {
+    amorph_lcm::action_t a{};
+    a.n_limbs = n;
+    a.robot_id = robot;
+    a.sequence = seq;
+    a.compute_us = 1;
+    a.batch_robots = 1;
+    a.actions.assign(static_cast<size_t>(n), value);
+    std::vector<uint8_t> b(static_cast<size_t>(a.getEncodedSize()));
+    a.encode(b.data(), 0, static_cast<int>(b.size()));
+    lcm_.publish(node::kActionChannel, b.data(), static_cast<unsigned>(b.size()));
+  }
+  void on_obs(const lcm::ReceiveBuffer* rbuf, const std::string&) {
+    amorph_lcm::observation_t o{};
+    if (node::decode_observation(rbuf->data, rbuf->data_size, {19, 64}, &o) != Drop::kNone)
+      return;
+    if (first_sequence < 0) first_sequence = o.sequence;
+    const int64_t k = o.sequence - first_sequence;
+    if (k % 10 == 3) {  // too late: answered with the next one
+      held_ = o.sequence;
+      return;
+    }
+    if (held_ >= 0) {
+      answer(o.robot_id, held_, o.n_limbs, 0.5f);
+      held_ = -1;
+    }
+    answer(o.robot_id, o.sequence, o.n_limbs, 0.5f);
+    answer(o.robot_id, o.sequence, o.n_limbs, -0.9f);  // duplicate
+    if (k == 5) answer(o.robot_id, o.sequence + 3, o.n_limbs, -0.9f);  // from the future
+    if (k == 6) answer(o.robot_id, o.sequence, o.n_limbs - 1, -0.9f);  // another body
+    if (k == 7) {
+      const uint8_t junk[] = {1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13};
+      lcm_.publish(node::kActionChannel, junk, sizeof junk);
+    }
+    if (k == 8) answer(999, o.sequence, o.n_limbs, -0.9f);  // not our robot
+  }
+  lcm::LCM lcm_;
+  lcm::Subscription* sub_;
+  int32_t limbs_;
+  int64_t held_ = -1;
+  std::atomic<bool> stop_{false};
+  std::thread thread_;
+};
+
+TEST_F(BridgeNetns, DuplicateLateFutureAndForeignActionsAreIgnoredBySequence) {
+  MisbehavingNode bad(7);
+  ASSERT_TRUE(bad.good());
+  auto o = options(100, 1.0, true);  // 100 steps
+  o.envs = {"walker_7_main"};
+  o.policy_timeout_ms = 40;
+  auto b = sim::SimBridge::create(o);
+  ASSERT_TRUE(b.ok()) << b.error;
+  const sim::BridgeReport rep = b.bridge->run();
+  ASSERT_EQ(rep.robots.size(), 1u);
+  const sim::RobotReport& r = rep.robots[0];
+  EXPECT_EQ(r.steps, 100);
+  EXPECT_EQ(r.deadline_misses, 10) << "steps 3, 13, ..., 93 were answered too late";
+  EXPECT_EQ(r.answered, 90);
+  // The last step's duplicate comes after the run ends (lockstep moves on at the first answer).
+  EXPECT_EQ(r.drops[static_cast<int>(Drop::kDuplicate)], 89u);
+  EXPECT_EQ(r.drops[static_cast<int>(Drop::kStale)], 10u) << "the late answers, each arriving "
+                                                             "with the next step's answer";
+  EXPECT_EQ(r.drops[static_cast<int>(Drop::kUnexpectedSequence)], 1u);
+  EXPECT_EQ(r.drops[static_cast<int>(Drop::kMorphologyMismatch)], 1u);
+  EXPECT_EQ(rep.foreign_actions, 1u);
+  EXPECT_EQ(rep.drops[static_cast<int>(Drop::kWrongType)] +
+                rep.drops[static_cast<int>(Drop::kTruncated)],
+            1u);
+  // Had any duplicate (-0.9) been applied, the trajectory would differ from constant 0.5.
+  const double want = closed_loop_return("walker_7_main", 40, 100, policy_, 0.5f);
+  EXPECT_EQ(r.total_return, want);
+}
+
+TEST_F(BridgeNetns, WithNoNodeEveryStepIsAMissAndTheRunEndsOnTime) {
+  auto o = options(200, 0.5, false);
+  auto b = sim::SimBridge::create(o);
+  ASSERT_TRUE(b.ok());
+  const sim::BridgeReport rep = b.bridge->run();
+  EXPECT_LT(rep.wall_s, 1.5);
+  for (const sim::RobotReport& r : rep.robots) {
+    EXPECT_EQ(r.steps, 100);
+    EXPECT_EQ(r.deadline_misses, 100);
+    EXPECT_TRUE(r.rtt_us.empty());
+  }
+  // Lockstep with a dead node: bounded by the timeout, never a hang.
+  auto l = options(1000, 0.02, true);  // 20 steps
+  l.policy_timeout_ms = 10;
+  auto lb = sim::SimBridge::create(l);
+  ASSERT_TRUE(lb.ok());
+  const sim::BridgeReport lrep = lb.bridge->run();
+  EXPECT_LT(lrep.wall_s, 2.0);
+  for (const sim::RobotReport& r : lrep.robots) EXPECT_EQ(r.deadline_misses, 20);
+}
+
+TEST(BridgeCreate, NamesWhatIsWrong) {
+  sim::BridgeOptions o;
+  o.lcm_url = "memq://";
+  o.envs = {"walker_7_main", "no_such_robot"};
+  auto r = sim::SimBridge::create(o);
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.error.find("no_such_robot"), std::string::npos) << r.error;
+  o.envs = {};
+  EXPECT_FALSE(sim::SimBridge::create(o).ok());
+  o.envs = {"hopper_3"};
+  o.rate_hz = 0;
+  EXPECT_FALSE(sim::SimBridge::create(o).ok());
+  o.rate_hz = 100;
+  o.lcm_url = "nosuchprovider://";
+  r = sim::SimBridge::create(o);
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.error.find("LCM did not start"), std::string::npos) << r.error;
+}
+
+}  // namespace
+}  // namespace amorph
