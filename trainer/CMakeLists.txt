@@ -34,3 +34,17 @@ if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
 endif()
 find_package(Threads REQUIRED)
 target_link_libraries(amorph_nn PUBLIC Threads::Threads)
+
+# trainer/td3: amorph_trainer, the TD3 loop over many morphologies: replay buffers, the round and
+# update schedule, checkpoints, metrics and the learning-curve picture, evaluation through the
+# runtime (`amorph train`, `amorph eval`). Depends on amorph_nn and amorph_sim.
+add_library(amorph_trainer STATIC
+  td3/src/binary_io.cpp
+  td3/src/evaluate.cpp
+  td3/src/metrics.cpp
+  td3/src/replay_buffer.cpp
+  td3/src/run.cpp
+  td3/src/train_config.cpp
+  td3/src/trainer.cpp)
+target_include_directories(amorph_trainer PUBLIC td3/include)
+target_link_libraries(amorph_trainer PUBLIC amorph_nn amorph_sim)

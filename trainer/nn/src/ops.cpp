@@ -86,10 +86,12 @@ void attention_forward(T* out, T* probs, const T* qkv, int B, int L, int D, int 
       ConstStridedMap<T> k(sample + D + h * hs, L, hs, qkv_stride);
       ConstStridedMap<T> v(sample + 2 * D + h * hs, L, hs, qkv_stride);
       MatMap<T> p(probs + (static_cast<size_t>(b) * H + h) * L * L, L, L);
-      p.noalias() = (q * k.transpose()) * scale;
+      // The 1/sqrt(hs) goes into the exponent: a scaled product would make Eigen evaluate the
+      // product into a heap temporary.
+      p.noalias() = q * k.transpose();
       for (int i = 0; i < L; ++i) {
         auto row = p.row(i).array();
-        row = (row - row.maxCoeff()).exp();
+        row = ((row - row.maxCoeff()) * scale).exp();
         row /= row.sum();
       }
       StridedMap<T>(out + static_cast<size_t>(b) * L * D + h * hs, L, hs, out_stride).noalias() =

@@ -1,0 +1,147 @@
+"""The PyTorch side of the TD3 iteration benchmark: the AMORPHEUS TD3 update in PyTorch 1.13.
+
+The body of the reference's TD3.train_single loop (AM modular-rl/src/TD3.py, facts.md 2) on the
+reference TransformerModel (tools/python/amorpheus_torch.py): twin per-limb critics regressed on
+r + not_done * discount * min(Q1', Q2') with target-policy smoothing, clip_grad_norm_ and Adam;
+every policy_freq-th iteration the actor (-mean Q1) and Polyak updates of all target networks.
+Used by bench/td3_vs_torch.py (timing) and tests/trainer/torch_reference.py (parity with the
+C++ Td3Learner, which makes sure both sides of the benchmark compute the same thing).
+
+Batch layout (batch-first, as our replay buffer stores it): state and next_state (B, L, S),
+action and noise (B, L), reward and not_done (B, 1). The smoothing noise is an input so that a
+test can feed both implementations the same numbers.
+"""
+import copy
+import os
+import sys
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "tools",
+                                "python"))
+from amorpheus_torch import Actor, TransformerModel  # noqa: E402
+
+PAPER = dict(d_model=128, heads=2, ff_dim=256, layers=3, final_norm=True, condition_decoder=True)
+
+
+class TwinCritic(nn.Module):
+    """CriticTransformerPolicy: two independent models on concat(token, action), Q per limb."""
+
+    def __init__(self, state_features=19, **kw):
+        super().__init__()
+        self.critic1 = TransformerModel(state_features + 1, 1, **kw)
+        self.critic2 = TransformerModel(state_features + 1, 1, **kw)
+
+    def forward(self, state, action):
+        """state (L, B, S), action (L, B, 1) -> Q1, Q2 each (B, L)."""
+        x = torch.cat([state, action], dim=2)
+        return (self.critic1(x).permute(1, 0, 2).squeeze(-1),
+                self.critic2(x).permute(1, 0, 2).squeeze(-1))
+
+    def Q1(self, state, action):
+        x = torch.cat([state, action], dim=2)
+        return self.critic1(x).permute(1, 0, 2).squeeze(-1)
+
+
+class TD3:
+    def __init__(self, state_features=19, lr=1e-4, discount=0.99, tau=0.046, policy_freq=2,
+                 grad_clip=0.1, max_action=1.0, model=PAPER):
+        self.actor = Actor(state_features, max_action, **model)
+        self.critic = TwinCritic(state_features, **model)
+        self.actor_target = copy.deepcopy(self.actor)
+        self.critic_target = copy.deepcopy(self.critic)
+        self.actor_optimizer = torch.optim.Adam(self.actor.parameters(), lr=lr)
+        self.critic_optimizer = torch.optim.Adam(self.critic.parameters(), lr=lr)
+        self.discount, self.tau, self.policy_freq = discount, tau, policy_freq
+        self.grad_clip, self.max_action = grad_clip, max_action
+
+    def sync_targets(self):
+        """Targets = copies of the online networks (the reference's load_state_dict)."""
+        self.actor_target.load_state_dict(self.actor.state_dict())
+        self.critic_target.load_state_dict(self.critic.state_dict())
+
+    def iteration(self, state, action, reward, not_done, next_state, noise, it):
+        """One TD3 iteration; returns a dict of the losses and pre-clip gradient norms."""
+        out = {}
+        s = state.permute(1, 0, 2)
+        ns = next_state.permute(1, 0, 2)
+        with torch.no_grad():
+            next_action = self.actor_target(ns).permute(1, 0, 2).squeeze(-1) + noise
+            next_action = next_action.clamp(-self.max_action, self.max_action)
+            target_q1, target_q2 = self.critic_target(ns, next_action.t().unsqueeze(-1))
+            target_q = torch.min(target_q1, target_q2)
+            target_q = reward + (not_done * self.discount * target_q)
+        current_q1, current_q2 = self.critic(s, action.t().unsqueeze(-1))
+        critic_loss = F.mse_loss(current_q1, target_q) + F.mse_loss(current_q2, target_q)
+        self.critic_optimizer.zero_grad()
+        critic_loss.backward()
+        if self.grad_clip > 0:
+            out["critic_grad_norm"] = float(
+                nn.utils.clip_grad_norm_(self.critic.parameters(), self.grad_clip))
+        self.critic_optimizer.step()
+        out["critic_loss"] = float(critic_loss)
+        if it % self.policy_freq == 0:
+            actor_loss = -self.critic.Q1(s, self.actor(s)).mean()
+            self.actor_optimizer.zero_grad()
+            actor_loss.backward()
+            if self.grad_clip > 0:
+                out["actor_grad_norm"] = float(
+                    nn.utils.clip_grad_norm_(self.actor.parameters(), self.grad_clip))
+            self.actor_optimizer.step()
+            for param, target_param in zip(self.critic.parameters(),
+                                           self.critic_target.parameters()):
+                target_param.data.copy_(self.tau * param.data + (1 - self.tau) * target_param.data)
+            for param, target_param in zip(self.actor.parameters(),
+                                           self.actor_target.parameters()):
+                target_param.data.copy_(self.tau * param.data + (1 - self.tau) * target_param.data)
+            out["actor_loss"] = float(actor_loss)
+        return out
+
+
+# Our tensor names (schemas/policy.fbs) -> the reference's module names.
+def torch_name(name):
+    if name.startswith("layers."):
+        _, i, rest = name.split(".", 2)
+        rest = {"in_proj_weight": "self_attn.in_proj_weight",
+                "in_proj_bias": "self_attn.in_proj_bias",
+                "out_proj_weight": "self_attn.out_proj.weight",
+                "out_proj_bias": "self_attn.out_proj.bias"}.get(rest, rest.replace("_", ".", 1))
+        return "transformer_encoder.layers.%s.%s" % (i, rest)
+    if name.startswith("final_norm."):
+        return "transformer_encoder.norm." + name.split(".", 1)[1]
+    return name
+
+
+def load_named(model, tensors):
+    """Copies {our name: array} into a TransformerModel; every parameter must be given."""
+    state = {torch_name(k): torch.as_tensor(v).reshape(model.state_dict()[torch_name(k)].shape)
+             for k, v in tensors.items()}
+    missing = set(model.state_dict()) - set(state)
+    if missing:
+        raise KeyError("no values for %s" % sorted(missing))
+    model.load_state_dict(state)
+
+
+def named(model):
+    """{our name: tensor} of a TransformerModel, the inverse of load_named."""
+    inverse = {}
+    for k, v in model.state_dict().items():
+        inverse[k] = v
+    out = {}
+    for ours in list_names(model):
+        out[ours] = inverse[torch_name(ours)]
+    return out
+
+
+def list_names(model):
+    names = ["encoder.weight", "encoder.bias"]
+    for i in range(len(model.transformer_encoder.layers)):
+        for t in ("in_proj_weight", "in_proj_bias", "out_proj_weight", "out_proj_bias",
+                  "linear1_weight", "linear1_bias", "linear2_weight", "linear2_bias",
+                  "norm1_weight", "norm1_bias", "norm2_weight", "norm2_bias"):
+            names.append("layers.%d.%s" % (i, t))
+    if model.transformer_encoder.norm is not None:
+        names += ["final_norm.weight", "final_norm.bias"]
+    return names + ["decoder.weight", "decoder.bias"]

@@ -1,0 +1,258 @@
+#include "amorph/trainer/run.h"
+
+#include <sys/stat.h>
+
+#include <chrono>
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <ctime>
+#include <filesystem>
+
+#include "amorph/policy.h"
+#include "amorph/trainer/evaluate.h"
+#include "amorph/trainer/metrics.h"
+#include "binary_io.h"
+
+namespace amorph::trainer {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double since(Clock::time_point t0) {
+  return std::chrono::duration<double>(Clock::now() - t0).count();
+}
+
+std::string duration_text(double s) {
+  if (!std::isfinite(s) || s < 0) return "?";
+  char buf[32];
+  const long t = static_cast<long>(s + 0.5);
+  if (t >= 3600) std::snprintf(buf, sizeof buf, "%ldh%02ldm", t / 3600, (t % 3600) / 60);
+  else if (t >= 60) std::snprintf(buf, sizeof buf, "%ldm%02lds", t / 60, t % 60);
+  else std::snprintf(buf, sizeof buf, "%lds", t);
+  return buf;
+}
+
+// Seeds of the deterministic evaluations: apart from every training stream.
+constexpr uint64_t kEvalStream = 7000;
+
+}  // namespace
+
+const char* to_string(RunEnd e) noexcept {
+  switch (e) {
+    case RunEnd::kFinished: return "finished";
+    case RunEnd::kTimeLimit: return "time_limit";
+    case RunEnd::kInterrupted: return "interrupted";
+    case RunEnd::kDiverged: return "diverged";
+    case RunEnd::kFailed: return "failed";
+  }
+  return "unknown";
+}
+
+std::string checkpoint_path(const std::string& d) { return d + "/checkpoint.ckpt"; }
+std::string policy_path(const std::string& d) { return d + "/policy.amorph"; }
+std::string metrics_path(const std::string& d) { return d + "/metrics.csv"; }
+std::string eval_path(const std::string& d) { return d + "/eval.csv"; }
+std::string curve_path(const std::string& d) { return d + "/learning_curve.svg"; }
+
+std::string utc_now() {
+  const std::time_t t = std::time(nullptr);
+  std::tm tm{};
+  gmtime_r(&t, &tm);
+  char buf[32];
+  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
+  return buf;
+}
+
+RunResult run_training(const TrainConfig& config, const RunOptions& opt) {
+  RunResult res;
+  const Clock::time_point t0 = Clock::now();
+  auto fail = [&](TrainError e, const std::string& msg) {
+    res.end = RunEnd::kFailed;
+    res.error = e;
+    res.message = msg;
+    res.seconds = since(t0);
+    return res;
+  };
+  auto say = [&](const std::string& line) {
+    if (opt.progress) opt.progress(line);
+  };
+  if (opt.out_dir.empty()) return fail(TrainError::kBadConfig, "no output directory");
+  if (opt.steps < 1) return fail(TrainError::kBadConfig, "steps must be >= 1");
+  std::error_code ec;
+  std::filesystem::create_directories(opt.out_dir, ec);
+  if (ec) return fail(TrainError::kIo, "cannot create " + opt.out_dir + ": " + ec.message());
+  const std::string ckpt = checkpoint_path(opt.out_dir);
+
+  TrainerResult made;
+  if (opt.resume) {
+    made = Trainer::load(ckpt, config, opt.threads);
+    if (made.error == TrainError::kNoCheckpoint)
+      made.message = "--resume: there is no checkpoint to continue (" + made.message + ")";
+  } else {
+    if (std::filesystem::exists(ckpt))
+      return fail(TrainError::kBadConfig,
+                  opt.out_dir + " already holds a run (" + ckpt +
+                      "); pass --resume to continue it, or choose another output directory");
+    made = Trainer::create(config, opt.threads);
+  }
+  if (!made.ok()) return fail(made.error, made.message);
+  Trainer& trainer = *made.trainer;
+
+  std::string error;
+  MetricsLog metrics;
+  EvalLog evals;
+  if (!metrics.open(metrics_path(opt.out_dir), opt.resume, trainer.counters().rounds, &error) ||
+      !evals.open(eval_path(opt.out_dir), opt.resume, trainer.counters().rounds, &error))
+    return fail(TrainError::kIo, error);
+  if (opt.on_start && !opt.on_start(trainer, &error)) return fail(TrainError::kIo, error);
+
+  const Counters start = trainer.counters();
+  const int n = trainer.num_envs();
+  std::string title = "amorph train (" + trainer.config().preset + ", seed " +
+                      std::to_string(trainer.config().seed) + ")";
+
+  // The files a checkpoint writes, in the order that keeps them consistent: the policy and the
+  // picture first, then the state (a crash between them leaves the previous state, which the
+  // metrics rows after it are trimmed back to on resume).
+  auto write_outputs = [&](bool with_state) -> bool {
+    const std::vector<uint8_t> policy = trainer.export_actor(utc_now(), opt.program_version);
+    const std::string svg = learning_curve_svg(metrics.rows(), &evals.rows(), title);
+    if (!io::write_file_atomic(policy_path(opt.out_dir), policy.data(), policy.size(), &error) ||
+        !io::write_file_atomic(curve_path(opt.out_dir), svg.data(), svg.size(), &error))
+      return false;
+    return !with_state || trainer.save(ckpt, &error);
+  };
+
+  auto progress_line = [&](const char* what) {
+    const Counters& c = trainer.counters();
+    const double el = since(t0);
+    const double sps = (c.total_steps - start.total_steps) / std::max(el, 1e-9);
+    const double ups = (c.updates - start.updates) / std::max(el, 1e-9);
+    const double eta = sps > 0 ? (opt.steps - c.total_steps) / sps : NAN;
+    char buf[256];
+    std::snprintf(buf, sizeof buf,
+                  "[train] %s round %lld | steps %lld/%lld (%.1f%%)%s | %.1f updates/s | %.1f "
+                  "env steps/s | ETA %s |",
+                  what, static_cast<long long>(trainer.last_round().round),
+                  static_cast<long long>(c.total_steps), static_cast<long long>(opt.steps),
+                  100.0 * c.total_steps / opt.steps, trainer.random_phase() ? " random" : "", ups,
+                  sps, duration_text(std::max(0.0, eta)).c_str());
+    std::string line = buf;
+    for (int i = 0; i < n && i < static_cast<int>(trainer.last_round().envs.size()); ++i) {
+      std::snprintf(buf, sizeof buf, " %s %.1f", trainer.env_names()[i].c_str(),
+                    trainer.last_round().envs[i].first_return);
+      line += buf;
+    }
+    say(line);
+  };
+
+  // Asked at every safe point; also prints a progress line now and then inside long updates.
+  RunEnd stop_reason = RunEnd::kFinished;
+  Clock::time_point last_progress = Clock::now();
+  auto should_stop = [&]() {
+    if (opt.stop && opt.stop->load() != 0) {
+      stop_reason = RunEnd::kInterrupted;
+      return true;
+    }
+    if (opt.max_minutes > 0 && since(t0) > opt.max_minutes * 60) {
+      stop_reason = RunEnd::kTimeLimit;
+      return true;
+    }
+    if (opt.progress_seconds > 0 && since(last_progress) > opt.progress_seconds) {
+      last_progress = Clock::now();
+      progress_line("updating");
+    }
+    return false;
+  };
+
+  auto evaluate_all = [&]() -> bool {
+    const std::vector<uint8_t> bytes = trainer.export_actor(utc_now(), opt.program_version);
+    LoadResult loaded = Policy::load_buffer(bytes.data(), bytes.size());
+    if (!loaded.ok()) {
+      error = "the exported actor does not load: " + loaded.message;
+      return false;
+    }
+    std::vector<EvalRow> rows;
+    std::string line = "[eval]";
+    for (int i = 0; i < n; ++i) {
+      EvalStats st;
+      if (!evaluate_policy(loaded.policy, trainer.morphology(i), opt.eval_episodes,
+                           derive_seed(trainer.config().seed, kEvalStream + i),
+                           trainer.config().env_options, &st, &error))
+        return false;
+      rows.push_back(EvalRow{trainer.counters().rounds, trainer.counters().total_steps,
+                             trainer.env_names()[i], opt.eval_episodes, st.mean_return(),
+                             st.stderr_return(), st.mean_length()});
+      char buf[160];
+      std::snprintf(buf, sizeof buf, " %s %.1f+-%.1f (len %.0f)", trainer.env_names()[i].c_str(),
+                    st.mean_return(), st.stderr_return(), st.mean_length());
+      line += buf;
+    }
+    say(line);
+    return evals.append(rows, &error);
+  };
+
+  int64_t last_checkpoint = trainer.counters().total_steps;
+  int64_t last_eval = opt.eval_every > 0 ? trainer.counters().total_steps / opt.eval_every : 0;
+  say(std::string("[train] ") + (opt.resume ? "resumed" : "started") + ": " +
+      std::to_string(n) + " envs, " + std::to_string(trainer.counters().total_steps) +
+      " steps done, target " + std::to_string(opt.steps) + ", " +
+      std::to_string(trainer.threads()) + " threads");
+
+  for (;;) {
+    if (!trainer.inside_round() && trainer.counters().total_steps >= opt.steps) {
+      stop_reason = RunEnd::kFinished;
+      break;
+    }
+    const Trainer::Outcome out = trainer.advance(should_stop);
+    if (out == Trainer::Outcome::kDiverged) {
+      res.end = RunEnd::kDiverged;
+      res.message = "the actor produced a non-finite action in round " +
+                    std::to_string(trainer.last_round().round) +
+                    ": training diverged; the last checkpoint (step " +
+                    std::to_string(last_checkpoint) + ") is kept";
+      res.counters = trainer.counters();
+      res.seconds = since(t0);
+      return res;
+    }
+    if (out == Trainer::Outcome::kStopped) break;
+    // A round is done: its metrics, then whatever is due.
+    const RoundStats& r = trainer.last_round();
+    std::vector<MetricsRow> rows;
+    for (int i = 0; i < n; ++i) {
+      const EnvRoundStats& e = r.envs[i];
+      rows.push_back(MetricsRow{r.round, trainer.counters().total_steps, trainer.env_names()[i],
+                                e.first_return, e.first_length, e.counted_length, e.transitions,
+                                e.critic_loss(), e.actor_loss(), e.updates, r.random_phase,
+                                trainer.train_seconds()});
+    }
+    if (!metrics.append(rows, &error)) return fail(TrainError::kIo, error);
+    last_progress = Clock::now();
+    progress_line("done");
+    const int64_t total = trainer.counters().total_steps;
+    if (opt.eval_every > 0 && total / opt.eval_every > last_eval) {
+      last_eval = total / opt.eval_every;
+      if (!evaluate_all()) return fail(TrainError::kIo, error);
+    }
+    if (opt.checkpoint_every > 0 && total - last_checkpoint >= opt.checkpoint_every) {
+      if (!write_outputs(true)) return fail(TrainError::kIo, error);
+      last_checkpoint = total;
+      say("[train] checkpoint at step " + std::to_string(total) + " in " + opt.out_dir);
+    }
+  }
+  if (!write_outputs(true)) return fail(TrainError::kIo, error);
+  res.end = stop_reason;
+  res.counters = trainer.counters();
+  res.seconds = since(t0);
+  res.steps_this_run = res.counters.total_steps - start.total_steps;
+  res.updates_this_run = res.counters.updates - start.updates;
+  say("[train] " + std::string(to_string(stop_reason)) + " at step " +
+      std::to_string(res.counters.total_steps) + (trainer.inside_round() ? " (inside round " +
+      std::to_string(trainer.last_round().round) + ")" : "") + "; checkpoint " + ckpt);
+  return res;
+}
+
+}  // namespace amorph::trainer

@@ -1,0 +1,332 @@
+#include "amorph/trainer/train_config.h"
+
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <functional>
+#include <limits>
+
+#include "amorph/nn/actor_critic.h"
+
+namespace amorph::trainer {
+
+namespace {
+
+using Kind = ConfigField::Kind;
+
+std::string real_text(double v) {
+  char buf[40];
+  std::snprintf(buf, sizeof buf, "%.17g", v);
+  return buf;
+}
+
+std::string join(const std::vector<std::string>& v) {
+  std::string s;
+  for (size_t i = 0; i < v.size(); ++i) s += (i ? "," : "") + v[i];
+  return s;
+}
+
+bool parse_int(const std::string& s, int64_t* out) {
+  if (s.empty()) return false;
+  errno = 0;
+  char* end = nullptr;
+  const long long v = std::strtoll(s.c_str(), &end, 10);
+  if (errno || *end) {
+    // Accept integral reals such as 1e4 (the reference writes start_timesteps = 1e4).
+    const double d = std::strtod(s.c_str(), &end);
+    if (*end || !std::isfinite(d) || d != std::floor(d) || std::abs(d) > 9.0e18) return false;
+    *out = static_cast<int64_t>(d);
+    return true;
+  }
+  *out = v;
+  return true;
+}
+
+bool parse_real(const std::string& s, double* out) {
+  if (s.empty()) return false;
+  char* end = nullptr;
+  *out = std::strtod(s.c_str(), &end);
+  return !*end && std::isfinite(*out);
+}
+
+bool parse_bool(const std::string& s, bool* out) {
+  if (s == "1" || s == "true" || s == "on" || s == "yes") return *out = true, true;
+  if (s == "0" || s == "false" || s == "off" || s == "no") return *out = false, true;
+  return false;
+}
+
+// One row of the field table: how to read and write the field.
+struct Descriptor {
+  const char* key;
+  Kind kind;
+  const char* help;
+  std::function<std::string(const TrainConfig&)> get;
+  std::function<std::string(TrainConfig&, const std::string&)> set;  // null: derived
+};
+
+template <typename T>
+Descriptor int_field(const char* key, const char* help, T TrainConfig::*member, int64_t lo,
+                     int64_t hi = std::numeric_limits<int64_t>::max()) {
+  return {key, Kind::kInteger, help,
+          [member](const TrainConfig& c) { return std::to_string(c.*member); },
+          [member, key, lo, hi](TrainConfig& c, const std::string& s) -> std::string {
+            int64_t v;
+            if (!parse_int(s, &v) || v < lo || v > hi)
+              return std::string(key) + ": '" + s + "' is not an integer in " +
+                     std::to_string(lo) + ".." + std::to_string(hi);
+            c.*member = static_cast<T>(v);
+            return "";
+          }};
+}
+
+// A field reached through an accessor (nested structs).
+template <typename T, typename Access>
+Descriptor nested_int(const char* key, const char* help, Access access, int64_t lo, int64_t hi) {
+  return {key, Kind::kInteger, help,
+          [access](const TrainConfig& c) {
+            return std::to_string(access(const_cast<TrainConfig&>(c)));
+          },
+          [access, key, lo, hi](TrainConfig& c, const std::string& s) -> std::string {
+            int64_t v;
+            if (!parse_int(s, &v) || v < lo || v > hi)
+              return std::string(key) + ": '" + s + "' is not an integer in " +
+                     std::to_string(lo) + ".." + std::to_string(hi);
+            access(c) = static_cast<T>(v);
+            return "";
+          }};
+}
+
+template <typename Access>
+Descriptor nested_real(const char* key, const char* help, Access access, double lo, double hi) {
+  return {key, Kind::kReal, help,
+          [access](const TrainConfig& c) {
+            return real_text(access(const_cast<TrainConfig&>(c)));
+          },
+          [access, key, lo, hi](TrainConfig& c, const std::string& s) -> std::string {
+            double v;
+            if (!parse_real(s, &v) || v < lo || v > hi)
+              return std::string(key) + ": '" + s + "' is not a number in [" + real_text(lo) +
+                     ", " + real_text(hi) + "]";
+            access(c) = static_cast<std::remove_reference_t<decltype(access(c))>>(v);
+            return "";
+          }};
+}
+
+template <typename Access>
+Descriptor nested_bool(const char* key, const char* help, Access access) {
+  return {key, Kind::kBool, help,
+          [access](const TrainConfig& c) {
+            return std::string(access(const_cast<TrainConfig&>(c)) ? "true" : "false");
+          },
+          [access, key](TrainConfig& c, const std::string& s) -> std::string {
+            bool v;
+            if (!parse_bool(s, &v))
+              return std::string(key) + ": '" + s + "' is not a boolean (1/0, true/false)";
+            access(c) = v;
+            return "";
+          }};
+}
+
+constexpr double kHuge = 1e300;
+
+const std::vector<Descriptor>& descriptors() {
+  static const std::vector<Descriptor> table = [] {
+    std::vector<Descriptor> t;
+    t.push_back({"preset", Kind::kString, "the preset the network came from (paper, small)",
+                 [](const TrainConfig& c) { return c.preset; }, nullptr});
+    t.push_back({"envs", Kind::kList, "training morphologies (sorted)",
+                 [](const TrainConfig& c) { return join(c.envs); }, nullptr});
+    // The network.
+    t.push_back({"features_per_token", Kind::kInteger, "floats per limb token (from the envs)",
+                 [](const TrainConfig& c) { return std::to_string(c.actor.features_per_token); },
+                 nullptr});
+    t.push_back({"token_layout", Kind::kString, "token contract (from the envs)",
+                 [](const TrainConfig& c) { return c.actor.token_layout; }, nullptr});
+    t.push_back({"d_model", Kind::kInteger, "transformer width (sets encoder_scale = sqrt)",
+                 [](const TrainConfig& c) { return std::to_string(c.actor.d_model); },
+                 [](TrainConfig& c, const std::string& s) -> std::string {
+                   int64_t v;
+                   if (!parse_int(s, &v) || v < 1 || v > 4096)
+                     return "d_model: '" + s + "' is not an integer in 1..4096";
+                   c.actor.d_model = static_cast<int>(v);
+                   c.actor.encoder_scale = std::sqrt(static_cast<float>(v));
+                   return "";
+                 }});
+    t.push_back(nested_int<int>("layers", "encoder layers",
+                                [](TrainConfig& c) -> int& { return c.actor.layers; }, 1, 64));
+    t.push_back(nested_int<int>("heads", "attention heads (divide d_model)",
+                                [](TrainConfig& c) -> int& { return c.actor.heads; }, 1, 256));
+    t.push_back(nested_int<int>("ff_dim", "feed-forward width",
+                                [](TrainConfig& c) -> int& { return c.actor.ff_dim; }, 1, 65536));
+    t.push_back(nested_real("encoder_scale", "encoder output scale (sqrt(d_model) in the paper)",
+                            [](TrainConfig& c) -> float& { return c.actor.encoder_scale; }, 1e-6,
+                            1e6));
+    t.push_back(nested_bool("final_norm", "LayerNorm after the encoder stack",
+                            [](TrainConfig& c) -> bool& { return c.actor.final_norm; }));
+    t.push_back(nested_bool("condition_decoder", "decoder sees concat(h, token)",
+                            [](TrainConfig& c) -> bool& { return c.actor.condition_decoder; }));
+    t.push_back({"norm_first", Kind::kBool, "pre-norm layers (the reference is post-norm)",
+                 [](const TrainConfig& c) {
+                   return std::string(c.actor.norm_placement == NormPlacement::kPreNorm
+                                          ? "true"
+                                          : "false");
+                 },
+                 [](TrainConfig& c, const std::string& s) -> std::string {
+                   bool v;
+                   if (!parse_bool(s, &v)) return "norm_first: '" + s + "' is not a boolean";
+                   c.actor.norm_placement = v ? NormPlacement::kPreNorm : NormPlacement::kPostNorm;
+                   return "";
+                 }});
+    t.push_back(nested_real("max_action", "action bound (tanh times this)",
+                            [](TrainConfig& c) -> float& { return c.actor.output_scale; }, 1e-6,
+                            1e6));
+    // TD3.
+    t.push_back(nested_real("lr", "Adam learning rate (actor and critics)",
+                            [](TrainConfig& c) -> double& { return c.td3.lr; }, 0, 1));
+    t.push_back(nested_real("grad_clip", "gradient-norm clip, actor and critics; <= 0: off",
+                            [](TrainConfig& c) -> double& { return c.td3.grad_clip; }, -kHuge,
+                            kHuge));
+    t.push_back(nested_real("discount", "discount factor",
+                            [](TrainConfig& c) -> double& { return c.td3.discount; }, 0, 1));
+    t.push_back(nested_real("tau", "Polyak weight of the online networks",
+                            [](TrainConfig& c) -> double& { return c.td3.tau; }, 0, 1));
+    t.push_back(nested_real("policy_noise", "target smoothing noise std",
+                            [](TrainConfig& c) -> double& { return c.td3.policy_noise; }, 0,
+                            kHuge));
+    t.push_back(nested_real("noise_clip", "target smoothing noise clip",
+                            [](TrainConfig& c) -> double& { return c.td3.noise_clip; }, 0,
+                            kHuge));
+    t.push_back(nested_int<int>("policy_freq", "actor and targets every this many iterations",
+                                [](TrainConfig& c) -> int& { return c.td3.policy_freq; }, 1,
+                                1000000));
+    t.push_back(int_field("batch_size", "transitions per TD3 iteration",
+                          &TrainConfig::batch_size, 1, 1000000));
+    t.push_back(nested_real("expl_noise", "exploration noise std per limb",
+                            [](TrainConfig& c) -> double& { return c.expl_noise; }, 0, kHuge));
+    t.push_back(int_field("start_timesteps", "random phase: total steps < this x number of envs",
+                          &TrainConfig::start_timesteps, 0));
+    t.push_back(int_field("max_episode_steps", "time limit; its last step is not terminal",
+                          &TrainConfig::max_episode_steps, 1, 100000000));
+    t.push_back(int_field("rb_max", "total replay budget (per-buffer rule)", &TrainConfig::rb_max,
+                          1));
+    t.push_back(int_field("replay_size", "transitions per buffer; 0: the reference's rule",
+                          &TrainConfig::replay_size, 0));
+    // Collection.
+    t.push_back(nested_bool("continue_finished_envs",
+                            "finished envs keep stepping until the round ends (reference)",
+                            [](TrainConfig& c) -> bool& {
+                              return c.collection.continue_finished_envs;
+                            }));
+    t.push_back(nested_bool("post_reset_next_obs",
+                            "store the auto-reset observation as next_obs at episode ends "
+                            "(reference)",
+                            [](TrainConfig& c) -> bool& {
+                              return c.collection.post_reset_next_obs;
+                            }));
+    t.push_back(nested_bool("count_episode_end_step",
+                            "count the step that ends an episode (the reference does not)",
+                            [](TrainConfig& c) -> bool& {
+                              return c.collection.count_episode_end_step;
+                            }));
+    // The env's departures.
+    t.push_back(nested_bool("fixed_humanoid_limb_types",
+                            "humanoid limb types from the joints the reference meant",
+                            [](TrainConfig& c) -> bool& {
+                              return c.env_options.fixed_humanoid_limb_types;
+                            }));
+    t.push_back(nested_bool("fixed_nervenet_cheetah_limb_types",
+                            "NerveNet cheetah limb types as the reference meant",
+                            [](TrainConfig& c) -> bool& {
+                              return c.env_options.fixed_nervenet_cheetah_limb_types;
+                            }));
+    t.push_back(nested_bool("recompute_kinematics", "tokens from the state after the step",
+                            [](TrainConfig& c) -> bool& {
+                              return c.env_options.recompute_kinematics_after_step;
+                            }));
+    t.push_back(nested_int<uint64_t>("seed", "random seed (networks, envs, noise, sampling)",
+                                     [](TrainConfig& c) -> uint64_t& { return c.seed; }, 0,
+                                     std::numeric_limits<int64_t>::max()));
+    return t;
+  }();
+  return table;
+}
+
+}  // namespace
+
+TrainConfig paper_config() {
+  TrainConfig c;
+  c.preset = "paper";
+  c.actor = nn::paper_actor_config(19, 1.0f);
+  c.td3 = nn::Td3Config{};  // AM scripts: lr 1e-4, clip 0.1; TD3 defaults
+  c.td3.lr = 1e-4;
+  c.td3.grad_clip = 0.1;
+  return c;
+}
+
+TrainConfig small_config() {
+  TrainConfig c = paper_config();
+  c.preset = "small";
+  c.actor.d_model = 64;
+  c.actor.layers = 2;
+  c.actor.heads = 2;
+  c.actor.ff_dim = 128;
+  c.actor.encoder_scale = std::sqrt(64.0f);
+  c.td3.lr = 3e-4;
+  return c;
+}
+
+std::optional<TrainConfig> preset_config(const std::string& name) {
+  if (name == "paper") return paper_config();
+  if (name == "small") return small_config();
+  return std::nullopt;
+}
+
+std::vector<std::string> preset_names() { return {"paper", "small"}; }
+
+int64_t replay_capacity(const TrainConfig& c, int num_envs) {
+  if (c.replay_size > 0) return c.replay_size;
+  // main.py: `if num_envs_train > args.rb_max // 1e6: max_size = args.rb_max // num_envs_train`.
+  const int64_t per_million = c.rb_max / 1000000;
+  if (num_envs > per_million) return std::max<int64_t>(1, c.rb_max / std::max(1, num_envs));
+  return 1000000;
+}
+
+std::string validate(const TrainConfig& c) {
+  if (c.envs.empty()) return "no training envs";
+  if (c.actor.heads < 1 || c.actor.d_model % c.actor.heads != 0)
+    return "heads = " + std::to_string(c.actor.heads) + " does not divide d_model = " +
+           std::to_string(c.actor.d_model);
+  if (c.batch_size < 1) return "batch_size must be >= 1";
+  if (c.td3.policy_freq < 1) return "policy_freq must be >= 1";
+  if (c.max_episode_steps < 1) return "max_episode_steps must be >= 1";
+  if (c.td3.lr < 0) return "lr must be >= 0";
+  return "";
+}
+
+std::vector<ConfigField> config_fields(const TrainConfig& config) {
+  std::vector<ConfigField> out;
+  for (const Descriptor& d : descriptors())
+    out.push_back(ConfigField{d.key, d.kind, d.get(config), d.help, d.set != nullptr});
+  return out;
+}
+
+std::string set_field(TrainConfig& config, const std::string& key, const std::string& value) {
+  for (const Descriptor& d : descriptors()) {
+    if (key != d.key) continue;
+    if (!d.set) return key + " is derived, not set (it comes from the envs)";
+    return d.set(config, value);
+  }
+  return "unknown configuration field '" + key + "'";
+}
+
+std::vector<std::string> config_differences(const TrainConfig& a, const TrainConfig& b) {
+  std::vector<std::string> out;
+  const std::vector<ConfigField> fa = config_fields(a), fb = config_fields(b);
+  for (size_t i = 0; i < fa.size(); ++i)
+    if (fa[i].value != fb[i].value)
+      out.push_back(fa[i].key + ": " + fa[i].value + " vs " + fb[i].value);
+  return out;
+}
+
+}  // namespace amorph::trainer
