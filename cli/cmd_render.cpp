@@ -152,10 +152,14 @@ std::string escape(const std::string& s) {
   return out;
 }
 
+// The torso dark grey, the limbs through matplotlib's tab20 (dark shades first), so the 13 limbs
+// of the largest bodies all differ.
 const char* limb_color(int limb) {
   static const char* kPalette[] = {"#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd",
-                                   "#8c564b", "#e377c2", "#17becf", "#bcbd22", "#7f7f7f"};
-  return limb == 0 ? "#3a3a3a" : kPalette[(limb - 1) % 10];
+                                   "#8c564b", "#e377c2", "#17becf", "#bcbd22", "#7f7f7f",
+                                   "#aec7e8", "#ffbb78", "#98df8a", "#ff9896", "#c5b0d5",
+                                   "#c49c94", "#f7b6d2", "#9edae5", "#dbdb8d"};
+  return limb == 0 ? "#3a3a3a" : kPalette[(limb - 1) % 19];
 }
 
 double tick_spacing(double width_m) {
@@ -346,9 +350,25 @@ int run_render(int argc, char** argv) {
     views.push_back(v);
     content_w = v.width;
   }
+  std::string returns;
+  if (stats.finished) {
+    double sum = 0;
+    for (double r : stats.returns) sum += r;
+    returns = format("%d episode%s finished, mean return %.1f", stats.finished,
+                     stats.finished == 1 ? "" : "s", sum / stats.finished);
+  }
+  if (stats.current_steps)
+    returns += format("%sunfinished episode return %.1f after %d steps",
+                      returns.empty() ? "" : "; ", stats.current_return, stats.current_steps);
+  const std::string subtitle =
+      format("%lld steps of %.0f ms, seed %llu, actions: %s. %s", steps, env.dt() * 1000,
+             static_cast<unsigned long long>(driver->seed()), driver->actor_description().c_str(),
+             returns.c_str());
   double legend_w = 0;
   for (const std::string& limb : env.limb_names()) legend_w += 22 + 6.5 * limb.size();
-  const double width = std::max({content_w + 2 * pad, legend_w + 2 * pad, 520.0});
+  // ~6.3 px a character at 12 px DejaVu Sans: wide enough for the caption.
+  const double width =
+      std::max({content_w + 2 * pad, legend_w + 2 * pad, 6.3 * subtitle.size() + 2 * pad, 520.0});
   const double height = caption_h + views[0].height + 22 + legend_h;
 
   std::string svg = format(
@@ -361,23 +381,11 @@ int run_render(int argc, char** argv) {
                 "fill=\"#1d2733\">%s</text>\n",
                 pad, escape(name + " (" + sim::to_string(env.morphology().family) + ", " +
                             std::to_string(env.limbs()) + " limbs)").c_str());
-  std::string returns;
-  if (stats.finished) {
-    double sum = 0;
-    for (double r : stats.returns) sum += r;
-    returns = format("%d episode%s finished, mean return %.1f", stats.finished,
-                     stats.finished == 1 ? "" : "s", sum / stats.finished);
-  }
-  if (stats.current_steps)
-    returns += format("%sunfinished episode return %.1f after %d steps",
-                      returns.empty() ? "" : "; ", stats.current_return, stats.current_steps);
   svg += format("<text x=\"%.0f\" y=\"42\" font-size=\"12\" fill=\"#3c4857\">%s</text>\n", pad,
-                escape(format("%lld steps of %.0f ms, seed %llu, actions: %s. %s", steps,
-                              env.dt() * 1000, static_cast<unsigned long long>(driver->seed()),
-                              driver->actor_description().c_str(), returns.c_str()))
-                    .c_str());
+                escape(subtitle).c_str());
 
   for (size_t k = 0; k < views.size(); ++k) draw_panel_background(svg, views[k], static_cast<int>(k));
+  double overlay_label_end[3] = {-1e9, -1e9, -1e9};
   for (size_t k = 0; k < captured.size(); ++k) {
     const Frame& f = captured[k];
     const View& v = layout == "strip" ? views[k] : views[0];
@@ -397,9 +405,17 @@ int run_render(int argc, char** argv) {
                     "%.1f</text>\n",
                     v.left + 5, v.top + 27, f.episode_return);
     } else {
-      svg += format("<text x=\"%.2f\" y=\"%.2f\" font-size=\"9\" text-anchor=\"middle\" "
-                    "fill=\"#1d2733\" opacity=\"%.2f\">%ld</text>\n",
-                    v.px(f.torso_x), v.top + 12 + 11 * (k % 2), std::max(0.4, opacity), f.step);
+      // The step number above each ghost, on the first of three rows where it does not run
+      // into the previous label (dropped when none is free).
+      const double x = v.px(f.torso_x);
+      for (int row = 0; row < 3; ++row) {
+        if (x - overlay_label_end[row] < 30) continue;
+        svg += format("<text x=\"%.2f\" y=\"%.2f\" font-size=\"9\" text-anchor=\"middle\" "
+                      "fill=\"#1d2733\" opacity=\"%.2f\">%ld</text>\n",
+                      x, v.top + 12 + 10 * row, std::max(0.45, opacity), f.step);
+        overlay_label_end[row] = x;
+        break;
+      }
     }
   }
   // Legend: one swatch per limb.

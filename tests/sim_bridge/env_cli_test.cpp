@@ -63,7 +63,8 @@ root = ET.parse(sys.argv[1]).getroot()
 ns = "{http://www.w3.org/2000/svg}"
 assert root.tag == ns + "svg", root.tag
 clips = root.findall(".//" + ns + "clipPath")
-shapes = [e for e in root.iter() if e.tag in (ns + "line", ns + "circle", ns + "polygon")]
+# The robot's shapes are the children of the <g opacity=...> group of each frame.
+shapes = [e for g in root.iter(ns + "g") if g.get("opacity") for e in g]
 texts = " ".join(t.text or "" for t in root.iter(ns + "text"))
 print(len(clips), len(shapes), float(root.get("width")) > 0, "step" in texts)
 )PY";
@@ -145,9 +146,9 @@ TEST(EnvCli, RenderWritesAValidFilmstrip) {
     ASSERT_EQ(check.status, 0) << check.output;
     int clips = 0, shapes = 0;
     ASSERT_EQ(std::sscanf(check.output.c_str(), "%d %d", &clips, &shapes), 2) << check.output;
-    // humanoid_2d_9_full: 13 geoms (torso 5, legs 2 x (1 + 2), arms 2 x (1 + 2)); 4 frames.
+    // humanoid_2d_9_full: 17 robot geoms (torso 5, legs and arms 2 x 3 each); 4 frames.
     EXPECT_EQ(clips, std::string(layout) == "strip" ? 4 : 1);
-    EXPECT_GE(shapes, 4 * 13);
+    EXPECT_EQ(shapes, 4 * 17);
     EXPECT_NE(check.output.find("True True"), std::string::npos) << check.output;
   }
   auto bad = run_command(kAmorph + " render --env walker_7_main --steps 5 --frames 0 --out x.svg");

@@ -1,0 +1,8 @@
+# Benchmarks: programs, not tests (they report numbers; see docs/ for the measured ones). Each
+# part adds its block.
+
+# sim_bridge/env: env steps per second per core, and the token extraction's share.
+if(TARGET amorph_sim)
+  add_executable(env_bench env_bench.cpp)
+  target_link_libraries(env_bench PRIVATE amorph_sim amorph_cli_args)
+endif()
