@@ -147,6 +147,23 @@ TEST_F(EnvTest, ExpmapTakesTheShortWayRound) {
   }
 }
 
+TEST_F(EnvTest, ExpmapOfAGeneralAxis) {
+  // A thigh hinged about (1, 1, 1) / sqrt(3) under an unrotated torso: its world orientation is
+  // that rotation, so the expmap is axis * q, or -axis * (2 pi - q) past pi.
+  Morphology m = planar_morphology(planar_with(
+      "name=\"thigh1_joint\" type=\"hinge\" axis=\"0 -1 0\"",
+      "name=\"thigh1_joint\" type=\"hinge\" axis=\"1 1 1\""));
+  auto env = make_env(m);
+  const double u = 1 / std::sqrt(3.0);
+  for (double q : {0.4, -1.3, 2.9, 4.0}) {
+    place(*env, {0, 1.25, 0, q, 0}, {});
+    const std::vector<float> t = observe(*env);
+    const double angle = q > M_PI ? -(2 * M_PI - q) : q;
+    const double expected[3] = {u * angle, u * angle, u * angle};
+    EXPECT_TRUE(all_close(t.data() + 19 + 9, expected, 3, 2e-6)) << "q " << q;
+  }
+}
+
 TEST_F(EnvTest, AngleNormalisedOutsideTheRangeToo) {
   // The reference does not clip the normalised angle: a joint past its limit reads < 0 or > 1.
   auto env = make_env(planar_morphology());
