@@ -3,6 +3,7 @@
 // including terminations, the time limit and the rejected-action path.
 #include <gtest/gtest.h>
 
+#include <optional>
 #include <vector>
 
 #include "amorph/sim/env.h"
@@ -63,6 +64,18 @@ TEST(EnvNoAlloc, StepObserveResetAllocateNothing) {
   m.rules.site_heights = {{"head", 0.5}};
   m.rules.require_finite_bounded_state = true;
   run_without_allocating(m, {});
+}
+
+TEST(EnvNoAlloc, RealMorphologiesAllocateNothing) {
+  // RK4 with contacts (walker), Euler (cheetah), site checks and 21-float tokens (NerveNet).
+  for (const char* name : {"walker_7_main", "cheetah_7_full", "nervenet_ostrich",
+                           "humanoid_2d_9_full"}) {
+    SCOPED_TRACE(name);
+    std::optional<Morphology> m = find_morphology(name);
+    ASSERT_TRUE(m.has_value());
+    m->rules.max_episode_steps = 400;  // truncations on the measured path too
+    run_without_allocating(*m, {});
+  }
 }
 
 }  // namespace
