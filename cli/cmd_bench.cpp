@@ -1,4 +1,6 @@
 // amorph bench: act() latency on a pinned thread, after warm-up, with percentiles and GFLOP/s.
+// Everything a case needs (session, tokens, actions, the timing array) is allocated before its
+// timed loop; the loop itself calls only act_batch and the vDSO clock.
 #include <sched.h>
 #include <time.h>
 
@@ -38,6 +40,45 @@ std::vector<float> bench_tokens(size_t count, uint32_t seed) {
   return t;
 }
 
+// What the machine takes from a pinned thread that wants to run: spins on the clock for
+// `seconds` and records every gap over 2 us (timer ticks, host interrupts, other threads). On a
+// busy or virtual machine these set the tail: a call of t us meets a gap with probability about
+// rate · t.
+struct Interruptions {
+  double per_second = 0, p50_us = 0, max_us = 0, stolen_fraction = 0;
+};
+
+Interruptions probe_interruptions(double seconds) {
+  std::vector<double> gaps;
+  gaps.reserve(200000);
+  const double start = now_us(), end = start + seconds * 1e6;
+  double last = start, stolen = 0;
+  while (last < end) {
+    const double t = now_us();
+    if (t - last > 2.0 && gaps.size() < gaps.capacity()) {
+      gaps.push_back(t - last);
+      stolen += t - last;
+    }
+    last = t;
+  }
+  Interruptions r;
+  const Percentiles p = percentiles(gaps);
+  r.per_second = gaps.size() / seconds;
+  r.p50_us = p.p50;
+  r.max_us = p.max;
+  r.stolen_fraction = stolen / (seconds * 1e6);
+  return r;
+}
+
+bool kernel_choice(const std::string& name, KernelChoice* choice) {
+  if (name == "auto") *choice = KernelChoice::kAuto;
+  else if (name == "reference") *choice = KernelChoice::kReference;
+  else if (name == "avx2") *choice = KernelChoice::kAvx2;
+  else if (name == "avx512") *choice = KernelChoice::kAvx512;
+  else return false;
+  return true;
+}
+
 }  // namespace
 
 int run_bench(int argc, char** argv) {
@@ -48,14 +89,20 @@ int run_bench(int argc, char** argv) {
       "through the --limbs list in one case instead of one case per limb count.",
       "Output: p50, p99, p99.9 and max in microseconds per call, and GFLOP/s at the median.\n"
       "With --json: one line per case with keys limbs, robots, p50_us, p99_us, p999_us,\n"
-      "max_us, gflops (plus mean_us, calls, kernels).");
+      "max_us, gflops (plus mean_us, calls, kernels); with --interrupts first one line with keys\n"
+      "interrupts_per_s, interrupt_p50_us, interrupt_max_us, stolen_fraction.\n"
+      "GFLOP/s counts multiply-adds as 2 (NetworkConfig::flops).");
   args.option("--policy", "FILE", "the policy file", "", true);
   args.option("--limbs", "N[,N...]", "limb counts, one case each", "7");
   args.option("--robots", "R", "robots per call", "1");
   args.option("--calls", "K", "timed calls per case", "20000");
   args.option("--warmup", "W", "untimed calls before timing", "2000");
   args.option("--cpu", "C", "CPU to pin to (-1: do not pin)", "1");
+  args.option("--kernels", "NAME", "kernel set: auto, reference, avx2, avx512", "auto");
   args.flag("--mixed", "one case: R robots cycling through the --limbs list");
+  args.flag("--interrupts",
+            "first spin 1 s on the pinned CPU and report how often and how long the machine "
+            "interrupts it (what sets the tail percentiles on a shared or virtual machine)");
   args.flag("--json", "one JSON line per case");
   if (!args.parse(argc, argv)) return args.exit_code();
   const auto limbs_list = args.integer_list("--limbs");
@@ -70,7 +117,11 @@ int run_bench(int argc, char** argv) {
   if (calls < 1 || calls > 100000000) return args.usage_error("--calls must be in 1..1e8");
   if (warmup < 0) return args.usage_error("--warmup must be >= 0");
 
-  LoadResult loaded = Policy::load_file(args.str("--policy"));
+  LoadOptions options;
+  if (!kernel_choice(args.str("--kernels"), &options.kernels))
+    return args.usage_error("--kernels must be one of auto, reference, avx2, avx512");
+
+  LoadResult loaded = Policy::load_file(args.str("--policy"), options);
   if (!loaded.ok()) {
     std::fprintf(stderr, "amorph bench: %s [%s]\n", loaded.message.c_str(),
                  to_string(loaded.error));
@@ -83,6 +134,21 @@ int run_bench(int argc, char** argv) {
   if (!json)
     std::printf("%s: kernels %s, pinned to CPU %lld, %lld calls per case after %lld warm-up\n",
                 args.str("--policy").c_str(), loaded.policy->kernel_name(), cpu, calls, warmup);
+
+  if (args.set("--interrupts")) {
+    const Interruptions in = probe_interruptions(1.0);
+    if (json) {
+      Json j;
+      j.begin_object().field("interrupts_per_s", in.per_second);
+      j.field("interrupt_p50_us", in.p50_us).field("interrupt_max_us", in.max_us);
+      j.field("stolen_fraction", in.stolen_fraction).end_object();
+      std::printf("%s\n", j.str().c_str());
+    } else {
+      std::printf("interruptions of CPU %lld: %.0f/s, median %.1f us, max %.1f us, %.1f%% of "
+                  "the time\n",
+                  cpu, in.per_second, in.p50_us, in.max_us, 100.0 * in.stolen_fraction);
+    }
+  }
 
   std::vector<std::vector<int>> cases;
   if (args.set("--mixed")) {

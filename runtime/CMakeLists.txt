@@ -11,6 +11,18 @@ target_include_directories(amorph_runtime PUBLIC include)
 target_link_libraries(amorph_runtime PUBLIC flatbuffers::flatbuffers Eigen3::Eigen PRIVATE amorph_policy_fbs)
 set_target_properties(amorph_runtime PROPERTIES POSITION_INDEPENDENT_CODE ON)
 
+# The SIMD kernel sets (x86-64). Only these two files get ISA flags, so the rest of the library
+# runs on any x86-64; avx2_kernels() / avx512_kernels() check the CPU before handing a set out.
+# AMORPH_HAVE_* tell kernels_reference.cpp not to define the null fallbacks.
+option(AMORPH_SIMD_KERNELS "Build the AVX2 and AVX-512 kernel sets (x86-64)" ON)
+if(AMORPH_SIMD_KERNELS AND CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$")
+  target_sources(amorph_runtime PRIVATE src/kernels_avx2.cpp src/kernels_avx512.cpp)
+  set_source_files_properties(src/kernels_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2;-mfma")
+  set_source_files_properties(src/kernels_avx512.cpp PROPERTIES
+    COMPILE_OPTIONS "-mavx512f;-mavx512vl;-mavx512dq;-mavx512bw;-mavx2;-mfma")
+  target_compile_definitions(amorph_runtime PRIVATE AMORPH_HAVE_AVX2=1 AMORPH_HAVE_AVX512=1)
+endif()
+
 if(AMORPH_BUILD_LCM)
   add_subdirectory(node)
 endif()

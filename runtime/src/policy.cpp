@@ -244,16 +244,11 @@ void PolicyLoader::pack(Policy& policy, const detail::KernelSet& kernels) {
     layer.in = static_cast<int>(weight->shape[1]);
     layer.weight = weight->data.data();
     layer.bias = data(prefix + b);
-    if (size_t n = kernels.packed_floats(layer.in, layer.out)) {
-      float* block = detail::aligned_alloc_floats(n);
-      packed->owned.push_back(block);
-      kernels.pack(layer.weight, layer.in, layer.out, block);
-      layer.packed = block;
-    }
     return layer;
   };
   const NetworkConfig& c = policy.config_;
   packed->encoder = linear("encoder.", "weight", "bias");
+  packed->encoder.scale = c.encoder_scale;
   for (int i = 0; i < c.layers; ++i) {
     const std::string p = "layers." + std::to_string(i) + ".";
     EncoderLayerWeights l;
@@ -272,6 +267,25 @@ void PolicyLoader::pack(Policy& policy, const detail::KernelSet& kernels) {
     packed->final_norm_bias = data("final_norm.bias");
   }
   packed->decoder = linear("decoder.", "weight", "bias");
+
+  // The packed forms in one block, in the order a call uses them (PackedWeights says why).
+  std::vector<LinearLayer*> order{&packed->encoder};
+  for (EncoderLayerWeights& l : packed->layers)
+    for (LinearLayer* layer : {&l.in_proj, &l.out_proj, &l.linear1, &l.linear2})
+      order.push_back(layer);
+  order.push_back(&packed->decoder);
+  auto aligned = [](size_t floats) { return (floats + 15) / 16 * 16; };  // 64-byte boundaries
+  size_t total = 0;
+  for (const LinearLayer* layer : order) total += aligned(kernels.packed_floats(layer->in, layer->out));
+  if (total > 0) {
+    float* block = detail::aligned_alloc_floats(total);
+    packed->owned.push_back(block);
+    for (LinearLayer* layer : order) {
+      kernels.pack(layer->weight, layer->in, layer->out, block);
+      layer->packed = block;
+      block += aligned(kernels.packed_floats(layer->in, layer->out));
+    }
+  }
   policy.packed_ = std::move(packed);
 }
 

@@ -29,62 +29,6 @@ namespace {
 
 constexpr size_t round_up16(size_t n) { return (n + 15) / 16 * 16; }  // keep blocks 64-byte aligned
 
-// y = LayerNorm(x) * weight + bias over rows of D (biased variance, as PyTorch).
-void layer_norm(const float* x, int rows, int D, const float* weight, const float* bias, float eps,
-                float* y) noexcept AMORPH_NONBLOCKING {
-  for (int i = 0; i < rows; ++i) {
-    const float* xi = x + static_cast<size_t>(i) * D;
-    float* yi = y + static_cast<size_t>(i) * D;
-    float mean = 0.0f;
-    for (int k = 0; k < D; ++k) mean += xi[k];
-    mean /= static_cast<float>(D);
-    float var = 0.0f;
-    for (int k = 0; k < D; ++k) var += (xi[k] - mean) * (xi[k] - mean);
-    var /= static_cast<float>(D);
-    const float inv = 1.0f / std::sqrt(var + eps);
-    for (int k = 0; k < D; ++k) yi[k] = (xi[k] - mean) * inv * weight[k] + bias[k];
-  }
-}
-
-// Self-attention of one robot's n tokens (rows of qkv), all heads, into ctx. When `attention` is
-// not null, each head's softmax weights (n x n) are written there, head after head.
-void self_attention(const float* qkv, int n, int D, int heads, float* probs, float* ctx,
-                    float* attention) noexcept AMORPH_NONBLOCKING {
-  const int dh = D / heads;
-  const size_t ld = 3 * static_cast<size_t>(D);
-  const float scale = 1.0f / std::sqrt(static_cast<float>(dh));
-  for (int hd = 0; hd < heads; ++hd) {
-    const float* q = qkv + hd * dh;
-    const float* k = qkv + D + hd * dh;
-    const float* v = qkv + 2 * D + hd * dh;
-    for (int i = 0; i < n; ++i) {
-      float* p = probs + static_cast<size_t>(i) * n;
-      float row_max = -INFINITY;
-      for (int j = 0; j < n; ++j) {
-        float s = 0.0f;
-        for (int c = 0; c < dh; ++c) s += q[i * ld + c] * k[j * ld + c];
-        p[j] = s * scale;
-        row_max = p[j] > row_max ? p[j] : row_max;
-      }
-      float sum = 0.0f;
-      for (int j = 0; j < n; ++j) {
-        p[j] = std::exp(p[j] - row_max);
-        sum += p[j];
-      }
-      const float inv = 1.0f / sum;
-      for (int j = 0; j < n; ++j) p[j] *= inv;
-      float* ci = ctx + static_cast<size_t>(i) * D + hd * dh;
-      for (int c = 0; c < dh; ++c) ci[c] = 0.0f;
-      for (int j = 0; j < n; ++j)
-        for (int c = 0; c < dh; ++c) ci[c] += p[j] * v[j * ld + c];
-    }
-    if (attention) {
-      std::memcpy(attention, probs, sizeof(float) * n * n);
-      attention += static_cast<size_t>(n) * n;
-    }
-  }
-}
-
 }  // namespace
 
 SessionResult Session::create(std::shared_ptr<const Policy> policy, int max_limbs,
@@ -172,15 +116,14 @@ ActStatus Session::act_batch(const float* tokens, const int* limbs, int n_robots
   const float eps = c.layer_norm_eps;
   const bool pre_norm = c.norm_placement == NormPlacement::kPreNorm;
 
-  k.linear(w.encoder, tokens, F, T, s.h, D, Epilogue::kStore);
-  for (size_t i = 0; i < static_cast<size_t>(T) * D; ++i) s.h[i] *= c.encoder_scale;
+  k.linear(w.encoder, tokens, F, T, s.h, D, Epilogue::kStore);  // scaled by sqrt(D) in the kernel
 
   for (int l = 0; l < c.layers; ++l) {
     const detail::EncoderLayerWeights& lw = w.layers[l];
     // Attention block.
     const float* attn_in = s.h;
     if (pre_norm) {
-      layer_norm(s.h, T, D, lw.norm1_weight, lw.norm1_bias, eps, s.normed);
+      k.layer_norm(s.h, D, T, D, lw.norm1_weight, lw.norm1_bias, eps, s.normed, D);
       attn_in = s.normed;
     }
     k.linear(lw.in_proj, attn_in, D, T, s.qkv, 3 * D, Epilogue::kStore);
@@ -194,32 +137,31 @@ ActStatus Session::act_batch(const float* tokens, const int* limbs, int n_robots
         robot_attention = attention + before * c.layers * c.heads +
                           static_cast<size_t>(l) * c.heads * limbs[r] * limbs[r];
       }
-      self_attention(s.qkv + static_cast<size_t>(row) * 3 * D, limbs[r], D, c.heads, s.probs,
-                     s.ctx + static_cast<size_t>(row) * D, robot_attention);
+      k.attention(s.qkv + static_cast<size_t>(row) * 3 * D, 3 * D, limbs[r], D, c.heads, s.probs,
+                  s.ctx + static_cast<size_t>(row) * D, D, robot_attention);
       row += limbs[r];
     }
     k.linear(lw.out_proj, s.ctx, D, T, s.h, D, Epilogue::kAccumulate);
-    if (!pre_norm) layer_norm(s.h, T, D, lw.norm1_weight, lw.norm1_bias, eps, s.h);
+    if (!pre_norm) k.layer_norm(s.h, D, T, D, lw.norm1_weight, lw.norm1_bias, eps, s.h, D);
     // Feed-forward block.
     const float* ff_in = s.h;
     if (pre_norm) {
-      layer_norm(s.h, T, D, lw.norm2_weight, lw.norm2_bias, eps, s.normed);
+      k.layer_norm(s.h, D, T, D, lw.norm2_weight, lw.norm2_bias, eps, s.normed, D);
       ff_in = s.normed;
     }
     k.linear(lw.linear1, ff_in, D, T, s.ff, FF, Epilogue::kRelu);
     k.linear(lw.linear2, s.ff, FF, T, s.h, D, Epilogue::kAccumulate);
-    if (!pre_norm) layer_norm(s.h, T, D, lw.norm2_weight, lw.norm2_bias, eps, s.h);
+    if (!pre_norm) k.layer_norm(s.h, D, T, D, lw.norm2_weight, lw.norm2_bias, eps, s.h, D);
   }
 
   const int dec_in = c.decoder_inputs();
+  if (c.final_norm)
+    k.layer_norm(s.h, D, T, D, w.final_norm_weight, w.final_norm_bias, eps, s.dec_in, dec_in);
   for (int i = 0; i < T; ++i) {
     float* di = s.dec_in + static_cast<size_t>(i) * dec_in;
-    const float* hi = s.h + static_cast<size_t>(i) * D;
-    if (c.final_norm)
-      layer_norm(hi, 1, D, w.final_norm_weight, w.final_norm_bias, eps, di);
-    else
-      std::memcpy(di, hi, sizeof(float) * D);
-    if (c.condition_decoder) std::memcpy(di + D, tokens + static_cast<size_t>(i) * F, sizeof(float) * F);
+    if (!c.final_norm) std::memcpy(di, s.h + static_cast<size_t>(i) * D, sizeof(float) * D);
+    if (c.condition_decoder)
+      std::memcpy(di + D, tokens + static_cast<size_t>(i) * F, sizeof(float) * F);
   }
   k.linear(w.decoder, s.dec_in, dec_in, T, s.out, O, Epilogue::kStore);
 

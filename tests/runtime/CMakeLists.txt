@@ -1,4 +1,5 @@
 amorph_test(runtime_session_test LABEL runtime SOURCES session_test.cpp LIBS amorph_runtime)
+amorph_test(runtime_kernels_test LABEL runtime SOURCES kernels_test.cpp LIBS amorph_runtime)
 amorph_test(runtime_no_alloc_test LABEL runtime SOURCES no_alloc_test.cpp LIBS amorph_runtime)
 if(AMORPH_RTSAN)
   amorph_test(runtime_realtime_sanitizer_test LABEL runtime SOURCES realtime_sanitizer_test.cpp

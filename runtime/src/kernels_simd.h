@@ -1,0 +1,302 @@
+// Internal: the SIMD kernels, written once over a vector "Isa" and instantiated by
+// kernels_avx2.cpp and kernels_avx512.cpp. Include it only from those files.
+//
+// An Isa is a struct of static functions over one vector type V of kLanes floats: zero, set1,
+// load (64-byte aligned), loadu, loadu_part (the first n lanes, the rest zero), storeu,
+// storeu_part (the first n lanes only), keep_first (zero lanes n and up), fmadd (a·b + c), add,
+// sub, mul, max, reduce_add, round (to nearest), ldexp (p · 2^n for integer-valued n
+// in -126..127); and the tile shape: kPanelVectors (vectors per panel row) and kMaxRows
+// (rows per register tile).
+//
+// Why one header and a template rather than two copies: the loops (panels, row tiles, the
+// LayerNorm passes, the softmax) are the same for every vector width; only the register tile
+// sizes and the instructions differ. Everything here is in an anonymous namespace, and the Isa
+// structs too, so each instantiation is local to its file: code compiled with -mavx512f can never
+// be merged by the linker into a caller that runs on a CPU without it (the ODR trap of inline
+// functions shared between files with different ISA flags). For the same reason these files call
+// no inline function of the standard library.
+//
+// Real-time: every function is AMORPH_NONBLOCKING; none allocates, locks or calls the system.
+#pragma once
+
+#include <immintrin.h>
+
+#include "kernels.h"
+
+namespace amorph::detail {
+namespace {
+
+// The register tile: y[0..RM) x [0..NV·kLanes) of one panel, over the whole depth `in`. The
+// accumulators start at the bias and stay in registers; each k step loads one panel row (NV
+// vectors) once and multiplies it by RM broadcast inputs. last_lanes: valid lanes of vector NV-1
+// (the panel's last columns; the packed zeros beyond them are never stored).
+template <class Isa, int RM, int NV>
+void linear_tile(const float* x, size_t ldx, int in, const float* panel, const float* bias,
+                 float scale, int last_lanes, Epilogue epilogue, float* y,
+                 size_t ldy) noexcept AMORPH_NONBLOCKING {
+  using V = typename Isa::V;
+  constexpr int L = Isa::kLanes;
+  constexpr int W = NV * L;
+  const bool partial = last_lanes != L;
+  V acc[RM][NV];
+#pragma GCC unroll 8
+  for (int v = 0; v < NV; ++v) {
+    const V b = (v == NV - 1 && partial) ? Isa::loadu_part(bias + v * L, last_lanes)
+                                         : Isa::loadu(bias + v * L);
+#pragma GCC unroll 16
+    for (int i = 0; i < RM; ++i) acc[i][v] = b;
+  }
+  for (int k = 0; k < in; ++k) {
+    const float* wk = panel + static_cast<size_t>(k) * W;
+    V w[NV];
+#pragma GCC unroll 8
+    for (int v = 0; v < NV; ++v) w[v] = Isa::load(wk + v * L);
+#pragma GCC unroll 16
+    for (int i = 0; i < RM; ++i) {
+      const V xb = Isa::set1(x[i * ldx + k]);
+#pragma GCC unroll 8
+      for (int v = 0; v < NV; ++v) acc[i][v] = Isa::fmadd(xb, w[v], acc[i][v]);
+    }
+  }
+  const V s = Isa::set1(scale);
+#pragma GCC unroll 16
+  for (int i = 0; i < RM; ++i) {
+    float* yi = y + i * ldy;
+#pragma GCC unroll 8
+    for (int v = 0; v < NV; ++v) {
+      const bool part = v == NV - 1 && partial;
+      V z = Isa::mul(acc[i][v], s);
+      if (epilogue == Epilogue::kAccumulate)
+        z = Isa::add(z, part ? Isa::loadu_part(yi + v * L, last_lanes) : Isa::loadu(yi + v * L));
+      else if (epilogue == Epilogue::kRelu)
+        z = Isa::max(z, Isa::zero());
+      if (part) Isa::storeu_part(yi + v * L, z, last_lanes);
+      else Isa::storeu(yi + v * L, z);
+    }
+  }
+}
+
+// Calls linear_tile for a row count (1..kMaxRows) and a panel width (1..kPanelVectors vectors)
+// known only at run time.
+template <class Isa, int NV, int RM = 1>
+void linear_tile_rows(int rows, const float* x, size_t ldx, int in, const float* panel,
+                      const float* bias, float scale, int last_lanes, Epilogue epilogue, float* y,
+                      size_t ldy) noexcept AMORPH_NONBLOCKING {
+  if constexpr (RM <= Isa::kMaxRows) {
+    if (rows == RM)
+      return linear_tile<Isa, RM, NV>(x, ldx, in, panel, bias, scale, last_lanes, epilogue, y,
+                                      ldy);
+    linear_tile_rows<Isa, NV, RM + 1>(rows, x, ldx, in, panel, bias, scale, last_lanes, epilogue,
+                                      y, ldy);
+  }
+}
+
+template <class Isa, int NV = 1>
+void linear_tile_any(int vectors, int rows, const float* x, size_t ldx, int in,
+                     const float* panel, const float* bias, float scale, int last_lanes,
+                     Epilogue epilogue, float* y, size_t ldy) noexcept AMORPH_NONBLOCKING {
+  if constexpr (NV <= Isa::kPanelVectors) {
+    if (vectors == NV)
+      return linear_tile_rows<Isa, NV>(rows, x, ldx, in, panel, bias, scale, last_lanes, epilogue,
+                                       y, ldy);
+    linear_tile_any<Isa, NV + 1>(vectors, rows, x, ldx, in, panel, bias, scale, last_lanes,
+                                 epilogue, y, ldy);
+  }
+}
+
+// y = epilogue(scale · (x Wᵀ + b)) over the packed panels. Panel-outer: all rows of the call meet
+// one panel before the next, so each weight is fetched from memory once per call however many
+// rows there are (a batch-1 call streams the 1.6 MB of weights from L3: more than L2 holds). The
+// rows are split into tiles of nearly equal size (13 rows with 12 per tile at most: 7 + 6, not
+// 12 + 1) to keep every tile's FMA chains busy. No software prefetch: the packed block is one
+// sequential stream that the hardware prefetcher follows; prefetching the next panel (into L1
+// or L2, ahead by one panel or by 2 KB) measured 5-20% slower at 1-9 rows.
+template <class Isa>
+void linear(const LinearLayer& layer, const float* x, int ldx, int m, float* y, int ldy,
+            Epilogue epilogue) noexcept AMORPH_NONBLOCKING {
+  constexpr int L = Isa::kLanes;
+  constexpr int kPanelWidth = L * Isa::kPanelVectors;
+  if (m <= 0) return;
+  const int tiles = (m + Isa::kMaxRows - 1) / Isa::kMaxRows;
+  const int base_rows = m / tiles, longer_tiles = m % tiles;
+  const float* panel = layer.packed;
+  for (int j0 = 0; j0 < layer.out; j0 += kPanelWidth) {
+    const int columns = layer.out - j0 < kPanelWidth ? layer.out - j0 : kPanelWidth;
+    const int vectors = (columns + L - 1) / L;
+    const int last_lanes = columns - (vectors - 1) * L;
+    int row = 0;
+    for (int t = 0; t < tiles; ++t) {
+      const int rows = base_rows + (t < longer_tiles ? 1 : 0);
+      linear_tile_any<Isa>(vectors, rows, x + static_cast<size_t>(row) * ldx, ldx, layer.in,
+                           panel, layer.bias + j0, layer.scale, last_lanes, epilogue,
+                           y + static_cast<size_t>(row) * ldy + j0, ldy);
+      row += rows;
+    }
+    panel += static_cast<size_t>(layer.in) * vectors * L;
+  }
+}
+
+// Sum of p[0..n), vectorised; lanes past n count zero.
+template <class Isa>
+float sum(const float* p, int n) noexcept AMORPH_NONBLOCKING {
+  constexpr int L = Isa::kLanes;
+  typename Isa::V acc = Isa::zero();
+  int k = 0;
+  for (; k + L <= n; k += L) acc = Isa::add(acc, Isa::loadu(p + k));
+  if (k < n) acc = Isa::add(acc, Isa::loadu_part(p + k, n - k));
+  return Isa::reduce_add(acc);
+}
+
+// Square root by the SSE instruction (baseline x86-64): no errno handling, no library call.
+inline float sqrt_positive(float v) noexcept AMORPH_NONBLOCKING {
+  return _mm_cvtss_f32(_mm_sqrt_ss(_mm_set_ss(v)));
+}
+
+template <class Isa>
+void layer_norm(const float* x, int ldx, int rows, int D, const float* weight, const float* bias,
+                float eps, float* y, int ldy) noexcept AMORPH_NONBLOCKING {
+  using V = typename Isa::V;
+  constexpr int L = Isa::kLanes;
+  for (int i = 0; i < rows; ++i) {
+    const float* xi = x + static_cast<size_t>(i) * ldx;
+    float* yi = y + static_cast<size_t>(i) * ldy;
+    const float mean = sum<Isa>(xi, D) / static_cast<float>(D);
+    const V vmean = Isa::set1(mean);
+    V acc = Isa::zero();
+    int k = 0;
+    for (; k + L <= D; k += L) {
+      const V d = Isa::sub(Isa::loadu(xi + k), vmean);
+      acc = Isa::fmadd(d, d, acc);
+    }
+    if (k < D) {
+      const V d = Isa::keep_first(Isa::sub(Isa::loadu_part(xi + k, D - k), vmean), D - k);
+      acc = Isa::fmadd(d, d, acc);
+    }
+    const float var = Isa::reduce_add(acc) / static_cast<float>(D);
+    const V inv = Isa::set1(1.0f / sqrt_positive(var + eps));
+    for (k = 0; k + L <= D; k += L) {
+      const V d = Isa::mul(Isa::sub(Isa::loadu(xi + k), vmean), inv);
+      Isa::storeu(yi + k, Isa::fmadd(d, Isa::loadu(weight + k), Isa::loadu(bias + k)));
+    }
+    if (k < D) {
+      const int r = D - k;
+      const V d = Isa::mul(Isa::sub(Isa::loadu_part(xi + k, r), vmean), inv);
+      Isa::storeu_part(
+          yi + k, Isa::fmadd(d, Isa::loadu_part(weight + k, r), Isa::loadu_part(bias + k, r)), r);
+    }
+  }
+}
+
+// e^x, to about 2 ulp, for x in [-87.3, 88.3] (clamped there; softmax needs x <= 0 only):
+// x = n ln2 + r with |r| <= ln2/2, e^r by a degree-7 polynomial (Cephes' expf), times 2^n.
+template <class Isa>
+typename Isa::V exp(typename Isa::V x) noexcept AMORPH_NONBLOCKING {
+  using V = typename Isa::V;
+  x = Isa::max(x, Isa::set1(-87.3f));
+  x = Isa::sub(x, Isa::max(Isa::sub(x, Isa::set1(88.3f)), Isa::zero()));  // min(x, 88.3)
+  const V n = Isa::round(Isa::mul(x, Isa::set1(1.44269504088896341f)));
+  V r = Isa::fmadd(n, Isa::set1(-0.693359375f), x);
+  r = Isa::fmadd(n, Isa::set1(2.12194440e-4f), r);
+  V p = Isa::set1(1.9875691500e-4f);
+  p = Isa::fmadd(p, r, Isa::set1(1.3981999507e-3f));
+  p = Isa::fmadd(p, r, Isa::set1(8.3334519073e-3f));
+  p = Isa::fmadd(p, r, Isa::set1(4.1665795894e-2f));
+  p = Isa::fmadd(p, r, Isa::set1(1.6666665459e-1f));
+  p = Isa::fmadd(p, r, Isa::set1(5.0000001201e-1f));
+  p = Isa::fmadd(p, Isa::mul(r, r), Isa::add(r, Isa::set1(1.0f)));
+  return Isa::ldexp(p, n);
+}
+
+// Σ_c a[c] b[c] over c < n.
+template <class Isa>
+float dot(const float* a, const float* b, int n) noexcept AMORPH_NONBLOCKING {
+  constexpr int L = Isa::kLanes;
+  typename Isa::V acc = Isa::zero();
+  int c = 0;
+  for (; c + L <= n; c += L) acc = Isa::fmadd(Isa::loadu(a + c), Isa::loadu(b + c), acc);
+  if (c < n) acc = Isa::fmadd(Isa::loadu_part(a + c, n - c), Isa::loadu_part(b + c, n - c), acc);
+  return Isa::reduce_add(acc);
+}
+
+// p[0..n) = softmax(p[0..n)) in place.
+template <class Isa>
+void softmax(float* p, int n) noexcept AMORPH_NONBLOCKING {
+  using V = typename Isa::V;
+  constexpr int L = Isa::kLanes;
+  float row_max = p[0];
+  for (int j = 1; j < n; ++j) row_max = p[j] > row_max ? p[j] : row_max;
+  const V vmax = Isa::set1(row_max);
+  int j = 0;
+  for (; j + L <= n; j += L) Isa::storeu(p + j, exp<Isa>(Isa::sub(Isa::loadu(p + j), vmax)));
+  if (j < n)
+    Isa::storeu_part(p + j, exp<Isa>(Isa::sub(Isa::loadu_part(p + j, n - j), vmax)), n - j);
+  const V inv = Isa::set1(1.0f / sum<Isa>(p, n));
+  for (j = 0; j + L <= n; j += L) Isa::storeu(p + j, Isa::mul(Isa::loadu(p + j), inv));
+  if (j < n) Isa::storeu_part(p + j, Isa::mul(Isa::loadu_part(p + j, n - j), inv), n - j);
+}
+
+template <class Isa>
+void attention(const float* qkv, int ldqkv, int n, int D, int heads, float* probs, float* ctx,
+               int ldctx, float* attention_out) noexcept AMORPH_NONBLOCKING {
+  using V = typename Isa::V;
+  constexpr int L = Isa::kLanes;
+  const int dh = D / heads;
+  const size_t ld = static_cast<size_t>(ldqkv);
+  const float scale = 1.0f / sqrt_positive(static_cast<float>(dh));
+  for (int hd = 0; hd < heads; ++hd) {
+    const float* q = qkv + hd * dh;
+    const float* k = qkv + D + hd * dh;
+    const float* v = qkv + 2 * D + hd * dh;
+    // With an attention output, the weights are computed in place there: no copy.
+    float* head_probs = attention_out ? attention_out + static_cast<size_t>(hd) * n * n : probs;
+    for (int i = 0; i < n; ++i) {
+      float* p = head_probs + static_cast<size_t>(i) * n;
+      for (int j = 0; j < n; ++j) p[j] = dot<Isa>(q + i * ld, k + j * ld, dh) * scale;
+      softmax<Isa>(p, n);
+      float* ci = ctx + static_cast<size_t>(i) * ldctx + hd * dh;
+      // Four vectors of the output row at a time: independent chains over j.
+      int c = 0;
+      for (; c + 4 * L <= dh; c += 4 * L) {
+        V a0 = Isa::zero(), a1 = Isa::zero(), a2 = Isa::zero(), a3 = Isa::zero();
+        for (int j = 0; j < n; ++j) {
+          const V pj = Isa::set1(p[j]);
+          const float* vj = v + j * ld + c;
+          a0 = Isa::fmadd(pj, Isa::loadu(vj), a0);
+          a1 = Isa::fmadd(pj, Isa::loadu(vj + L), a1);
+          a2 = Isa::fmadd(pj, Isa::loadu(vj + 2 * L), a2);
+          a3 = Isa::fmadd(pj, Isa::loadu(vj + 3 * L), a3);
+        }
+        Isa::storeu(ci + c, a0);
+        Isa::storeu(ci + c + L, a1);
+        Isa::storeu(ci + c + 2 * L, a2);
+        Isa::storeu(ci + c + 3 * L, a3);
+      }
+      for (; c < dh; c += L) {
+        const int r = dh - c < L ? dh - c : L;
+        V a = Isa::zero();
+        for (int j = 0; j < n; ++j) a = Isa::fmadd(Isa::set1(p[j]), Isa::loadu_part(v + j * ld + c, r), a);
+        Isa::storeu_part(ci + c, a, r);
+      }
+    }
+  }
+}
+
+// The kernel set of one Isa; the packing is the shared panel layout (kernels.h).
+template <class Isa>
+size_t packed_floats(int in, int out) {
+  return panel_floats(in, out, Isa::kLanes);
+}
+
+template <class Isa>
+void pack(const float* weight, int in, int out, float* packed) {
+  pack_panels(weight, in, out, Isa::kLanes * Isa::kPanelVectors, Isa::kLanes, packed);
+}
+
+template <class Isa>
+constexpr KernelSet kernel_set(const char* name) {
+  return KernelSet{name,           packed_floats<Isa>,   pack<Isa>,
+                   linear<Isa>,    layer_norm<Isa>,      attention<Isa>};
+}
+
+}  // namespace
+}  // namespace amorph::detail
