@@ -6,3 +6,10 @@ if(TARGET amorph_sim)
   add_executable(env_bench env_bench.cpp)
   target_link_libraries(env_bench PRIVATE amorph_sim amorph_cli_args)
 endif()
+
+# LCM (runtime/node, sim_bridge/bridge): the transport's round trip without a policy; the full
+# round-trip matrix is bench/lcm_roundtrip.sh (amorph serve + amorph sim in a namespace).
+if(TARGET amorph_node)
+  add_executable(lcm_pingpong lcm_pingpong.cpp)
+  target_link_libraries(lcm_pingpong PRIVATE amorph_node amorph_cli_args)
+endif()

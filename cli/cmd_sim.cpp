@@ -40,7 +40,8 @@ int run_sim(int argc, char** argv) {
       "--json: {\"robots\": [{\"env\", \"robot_id\", \"limbs\", \"steps\", \"answered\",\n"
       "\"deadline_misses\", \"rtt_p50_us\", \"rtt_p99_us\", \"rtt_max_us\", \"return\", \"episodes\",\n"
       "\"dropped\"}], \"control_steps\", \"overruns\", \"wall_s\", ...}; \"return\" is the sum of\n"
-      "rewards over the run; rtt_* are null when nothing was answered. SIGINT/SIGTERM end the run\n"
+      "rewards over the run; rtt_* are null when nothing was answered; \"all\" pools every robot\n"
+      "(steps, deadline_misses, miss_rate, rtt_p50/p99/p999/max_us). SIGINT/SIGTERM end the run\n"
       "early with a summary. Use udpm only with ttl=0 inside a network namespace (docs/lcm.md).");
   args.option("--envs", "A,B,...", "morphology names or MJCF paths, one robot each", "", true);
   args.option("--rate", "HZ", "control steps per second (wall clock)", "500");
@@ -101,6 +102,23 @@ int run_sim(int argc, char** argv) {
       j.end_object();
     }
     j.end_array();
+    // Every robot's samples pooled: what a fleet sees.
+    std::vector<double> all_rtt;
+    int64_t all_steps = 0, all_misses = 0;
+    for (const sim::RobotReport& r : report.robots) {
+      all_rtt.insert(all_rtt.end(), r.rtt_us.begin(), r.rtt_us.end());
+      all_steps += r.steps;
+      all_misses += r.deadline_misses;
+    }
+    const Percentiles all = percentiles(all_rtt);
+    const double none = std::nan("");
+    j.key("all").begin_object();
+    j.field("steps", all_steps).field("deadline_misses", all_misses);
+    j.field("miss_rate", all_steps ? static_cast<double>(all_misses) / all_steps : 0.0);
+    j.field("rtt_p50_us", all.count ? all.p50 : none).field("rtt_p99_us", all.count ? all.p99 : none);
+    j.field("rtt_p999_us", all.count ? all.p999 : none);
+    j.field("rtt_max_us", all.count ? all.max : none).field("rtt_samples", all.count);
+    j.end_object();
     j.field("rate_hz", o.rate_hz).field("lockstep", o.lockstep);
     j.field("control_steps", report.control_steps).field("overruns", report.overruns);
     j.field("wall_s", report.wall_s).field("foreign_actions", report.foreign_actions);

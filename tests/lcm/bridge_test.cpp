@@ -224,8 +224,9 @@ TEST_F(BridgeNetns, DuplicateLateFutureAndForeignActionsAreIgnoredBySequence) {
   EXPECT_EQ(r.steps, 100);
   EXPECT_EQ(r.deadline_misses, 10) << "steps 3, 13, ..., 93 were answered too late";
   EXPECT_EQ(r.answered, 90);
-  // The last step's duplicate comes after the run ends (lockstep moves on at the first answer).
-  EXPECT_EQ(r.drops[static_cast<int>(Drop::kDuplicate)], 89u);
+  // Every answered step's duplicate, except that the last one may come after the run ended.
+  EXPECT_GE(r.drops[static_cast<int>(Drop::kDuplicate)], 89u);
+  EXPECT_LE(r.drops[static_cast<int>(Drop::kDuplicate)], 90u);
   EXPECT_EQ(r.drops[static_cast<int>(Drop::kStale)], 10u) << "the late answers, each arriving "
                                                              "with the next step's answer";
   EXPECT_EQ(r.drops[static_cast<int>(Drop::kUnexpectedSequence)], 1u);

@@ -1,12 +1,16 @@
 // Proof that the node's inference step allocates nothing after start-up: a counting allocator
 // armed around InferenceStep::step() (what the inference thread runs between two waits: gather,
 // act_batch, encode) for every limb count up to the maximum, mixed batches, and the path where
-// the policy refuses a robot. Also the receive side's decode into its preallocated message.
+// the policy refuses a robot. Also the receive side's decode into its preallocated message, and
+// the one LCM call the inference thread makes (publish) on udpm, inside a private namespace.
 #include <gtest/gtest.h>
+
+#include <lcm/lcm-cpp.hpp>
 
 #include "amorph/node/inference.h"
 #include "amorph/node/receiver.h"
 #include "lcm/counting_allocator.h"
+#include "lcm/netns.h"
 #include "support/random_policy.h"
 
 namespace amorph::node {
@@ -87,6 +91,25 @@ TEST(NodeNoAlloc, InferenceStepAllocatesNothingForAnyBatch) {
     EXPECT_EQ(armed.count(), 0);
     EXPECT_EQ(inf.step->drops().get(Drop::kActFailed), 1u);
   }
+}
+
+TEST(NodeNoAlloc, UdpmPublishAllocatesNothing) {
+  // What the inference thread does after step(): publish each encoded action. On udpm this is a
+  // sendmsg under LCM's transmit mutex, and (measured here) no allocation; memq:// is not held
+  // to this (it copies each message into a queue).
+  const std::string netns = amorph::testing::enter_private_network_namespace();
+  ASSERT_EQ(netns, "") << netns;
+  ASSERT_TRUE(amorph::testing::only_loopback());
+  lcm::LCM lcm(amorph::testing::kNamespacedUdpm);
+  ASSERT_TRUE(lcm.good());
+  std::vector<uint8_t> small(static_cast<size_t>(action_bytes(32)), 1), big(5000, 2);
+  lcm.publish(kActionChannel, small.data(), static_cast<unsigned>(small.size()));  // warm up
+  ArmedAllocations armed;
+  for (int i = 0; i < 200; ++i)
+    ASSERT_EQ(lcm.publish(kActionChannel, small.data(), static_cast<unsigned>(small.size())), 0);
+  for (int i = 0; i < 10; ++i)  // fragmented: more than one datagram
+    ASSERT_EQ(lcm.publish(kActionChannel, big.data(), static_cast<unsigned>(big.size())), 0);
+  EXPECT_EQ(armed.count(), 0);
 }
 
 }  // namespace

@@ -33,7 +33,8 @@ struct SimBridge::Robot {
     bool answered = false;
   };
   std::array<Sent, kRing> sent;
-  bool current_answered = false;          // the awaited step is answered (and applied)
+  int64_t current_step = -1;              // the step whose answer is awaited
+  bool current_answered = false;          // ... and has arrived (and will be applied)
   RobotReport report;
 };
 
@@ -142,14 +143,14 @@ void SimBridge::on_action(const lcm::ReceiveBuffer* rbuf, const std::string&) {
   auto refuse = [&](Drop why) { ++r.report.drops[static_cast<int>(why)]; };
   if (action_.n_limbs != r.limbs) return refuse(Drop::kMorphologyMismatch);
   const int64_t step = action_.sequence - sequence_base_;
-  if (step > current_step_) return refuse(Drop::kUnexpectedSequence);
-  if (step < 0 || current_step_ - step >= Robot::kRing) return refuse(Drop::kStale);
+  if (step > r.current_step) return refuse(Drop::kUnexpectedSequence);
+  if (step < 0 || r.current_step - step >= Robot::kRing) return refuse(Drop::kStale);
   Robot::Sent& s = r.sent[static_cast<size_t>(step % Robot::kRing)];
   if (s.sequence != action_.sequence) return refuse(Drop::kStale);
   if (s.answered) return refuse(Drop::kDuplicate);
   s.answered = true;
   r.report.rtt_us.push_back(static_cast<double>(now - s.sent_ns) * 1e-3);
-  if (step != current_step_ || r.current_answered) return refuse(Drop::kStale);  // late
+  if (step != r.current_step || r.current_answered) return refuse(Drop::kStale);  // late
   r.action.assign(action_.actions.begin(), action_.actions.end());
   r.current_answered = true;
   ++r.report.answered;
@@ -171,15 +172,18 @@ void SimBridge::pump_until(int64_t deadline_ns, bool until_all_answered) {
                 static_cast<long>(remaining % 1'000'000'000)};
     if (ppoll(&p, 1, &ts, nullptr) > 0) lcm_->handle();
   }
-  // What arrived by the deadline counts, even if the loop was late to look.
-  timespec zero{0, 0};
-  while (!(until_all_answered && all_answered()) && ppoll(&p, 1, &zero, nullptr) > 0)
-    lcm_->handle();
+  drain();
 }
 
-void SimBridge::close_deadline() {
-  for (auto& r : robots_)
-    if (!r->current_answered) ++r->report.deadline_misses;
+void SimBridge::drain() {
+  // What has arrived counts, even if the loop was busy when it came.
+  pollfd p{lcm_->getFileno(), POLLIN, 0};
+  timespec zero{0, 0};
+  while (ppoll(&p, 1, &zero, nullptr) > 0) lcm_->handle();
+}
+
+void SimBridge::close_deadline(Robot& r) {
+  if (r.current_step >= 0 && !r.current_answered) ++r.report.deadline_misses;
 }
 
 void SimBridge::announce() {
@@ -202,11 +206,14 @@ BridgeReport SimBridge::run(const std::atomic<bool>* stop) {
   int64_t k = 0;
   for (; k < steps; ++k) {
     if (stop && stop->load(std::memory_order_relaxed)) break;
-    if (k > 0) {
-      if (!options_.lockstep) pump_until(t0 + k * period_ns, false);
-      close_deadline();
-    }
+    if (k > 0 && !options_.lockstep) pump_until(t0 + k * period_ns, false);
     for (auto& r : robots_) {
+      // This robot's deadline is now, just before its next step: every robot gets a full
+      // period for its round trip, wherever it sits in the stepping order.
+      if (k > 0) {
+        drain();
+        close_deadline(*r);
+      }
       const StepResult res = r->env->step(r->action.data());
       r->report.total_return += res.reward;
       if (res.done()) {
@@ -217,12 +224,8 @@ BridgeReport SimBridge::run(const std::atomic<bool>* stop) {
       r->observation.sequence = sequence_base_ + k;
       r->observation.utime = monotonic_ns() / 1000;
       r->observation.encode(r->observation_wire.data(), 0, r->observation_bytes);
+      r->current_step = k;
       r->current_answered = false;
-    }
-    current_step_ = k;
-    // Publish in a burst after stepping every robot, so that the node can batch them and the
-    // loop is back in pump_until() while the answers arrive.
-    for (auto& r : robots_) {
       Robot::Sent& s = r->sent[static_cast<size_t>(k % Robot::kRing)];
       s.sequence = sequence_base_ + k;
       s.answered = false;
@@ -239,14 +242,14 @@ BridgeReport SimBridge::run(const std::atomic<bool>* stop) {
     if (options_.lockstep) {
       pump_until(now + timeout_ns, true);
     } else if (now > t0 + (k + 1) * period_ns) {
-      // This step overran its slot: the next starts at once (its deadline already passed).
+      // Stepping the robots took longer than the period: the next step starts at once.
       ++report_.overruns;
       if (now > t0 + (k + 2) * period_ns) t0 = now - (k + 1) * period_ns;  // do not burst
     }
   }
   if (k > 0) {
     if (!options_.lockstep) pump_until(t0 + k * period_ns, false);
-    close_deadline();
+    for (auto& r : robots_) close_deadline(*r);
   }
   report_.control_steps = k;
   report_.wall_s = static_cast<double>(monotonic_ns() - start) * 1e-9;

@@ -1,11 +1,12 @@
 // SimBridge: robots simulated in MuJoCo and controlled over LCM by a policy node (`amorph serve`):
 // what `amorph sim` runs, and the robot side of the message contract in schemas/*.lcm.
 //
-// Every control step, each robot applies its current action, steps its Env, and publishes its
-// observation_t (sequence numbers start at the wall clock in microseconds, so a restarted bridge
-// continues above its last run). Real time (default): steps are 1/rate_hz of wall time apart;
-// the action answering step k must arrive before step k+1 starts (its deadline), otherwise the
-// robot holds its last action and counts a deadline miss. Lockstep: each step waits until every
+// Every control step, robot after robot applies its current action, steps its Env, and at once
+// publishes its observation_t (sequence numbers start at the wall clock in microseconds, so a
+// restarted bridge continues above its last run). Real time (default): control steps start
+// 1/rate_hz of wall time apart; the action answering a robot's step k must arrive before that
+// robot's step k+1 (its deadline: a full period after its observation went out, wherever it is
+// in the stepping order), otherwise the robot holds its last action and counts a deadline miss. Lockstep: each step waits until every
 // robot is answered or policy_timeout_ms has passed (misses counted the same way), then the next
 // step starts at once: as fast as the policy allows, and a dead node cannot hang it.
 // Either way the run is round(rate_hz x seconds) control steps; each advances every robot by its
@@ -18,7 +19,8 @@
 // not run are ignored (another bridge's) and counted as foreign.
 //
 // Threads: run() uses the calling thread only (it steps, publishes and handles LCM in one loop;
-// round-trip times are taken when the loop handles the answer). Ownership: the bridge owns its
+// round-trip times are taken when the loop handles the answer, so while it is stepping other
+// robots an answer waits: the times include that, as a robot's controller would see it). Ownership: the bridge owns its
 // Envs and its LCM instance, or borrows one that must outlive it and on which nobody else calls
 // handle() during run(). Cost: create() compiles every MJCF (milliseconds per robot, allocates);
 // run() allocates only to record round-trip samples (reserved up front for the run's length).
@@ -107,8 +109,9 @@ class SimBridge {
   // Handles LCM until deadline_ns (CLOCK_MONOTONIC), or in lockstep until every robot answered.
   void pump_until(int64_t deadline_ns, bool until_all_answered);
   bool all_answered() const;
+  void drain();                        // handles every message already waiting
   void announce();
-  void close_deadline();  // the current step's unanswered observations become misses
+  void close_deadline(Robot& r);        // an unanswered awaited step becomes a miss
 
   BridgeOptions options_;
   std::unique_ptr<lcm::LCM> owned_lcm_;
@@ -118,7 +121,6 @@ class SimBridge {
   amorph_lcm::action_t action_{};     // decode target, capacity for the largest robot
   int max_limbs_ = 0;
   int64_t sequence_base_ = 0;
-  int64_t current_step_ = -1;         // the step whose answers are awaited
   BridgeReport report_;
 };
 

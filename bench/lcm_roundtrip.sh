@@ -1,0 +1,98 @@
+#!/usr/bin/env bash
+# The LCM round-trip benchmark: amorph serve and amorph sim as two processes inside a network
+# namespace made here (only lo, a multicast route on it, udpm with ttl=0: nothing leaves it),
+# for 1, 4, 16 and 32 mixed robots at 500 Hz. Per case: the pooled round trip (publish of the
+# observation to handling of the action, in amorph sim) p50 / p99 / p99.9 / max, the deadline-miss
+# rate, and the node's act_batch time and batch sizes; first the transport alone (lcm_pingpong).
+#
+#   bench/lcm_roundtrip.sh [--build DIR] [--seconds S] [--rate HZ] [--policy FILE]
+#                          [--robots "1 4 16 32"] [--kernels auto|reference|avx2|avx512]
+#                          [--rt-priority P] [--no-pin]
+#
+# --rt-priority P runs both processes SCHED_FIFO at priority P (root): what a robot would do, and
+# the way to keep other load on a shared machine from stealing the deadlines.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+build=build-lcm seconds=10 rate=500 policy="" robots="1 4 16 32" kernels=auto rt=0 pin=1
+while (($#)); do
+  case "$1" in
+    --build) build=$2; shift 2 ;;
+    --seconds) seconds=$2; shift 2 ;;
+    --rate) rate=$2; shift 2 ;;
+    --policy) policy=$2; shift 2 ;;
+    --robots) robots=$2; shift 2 ;;
+    --kernels) kernels=$2; shift 2 ;;
+    --rt-priority) rt=$2; shift 2 ;;
+    --no-pin) pin=0; shift ;;
+    *) echo "usage: see the header of $0" >&2; exit 2 ;;
+  esac
+done
+amorph=$build/cli/amorph
+pingpong=$build/bench/lcm_pingpong
+[[ -x $amorph && -x $pingpong ]] || { echo "build $amorph and $pingpong first" >&2; exit 1; }
+
+if [[ -z "${AMORPH_IN_BENCH_NETNS:-}" ]]; then
+  # Re-enter this script inside a private network namespace.
+  tmp=$(mktemp -d)
+  trap 'rm -rf "$tmp"' EXIT
+  if [[ -z $policy ]]; then
+    policy=$tmp/paper_actor.amorph
+    /usr/bin/python3 tools/make_reference_policy.py --out "$policy" >/dev/null
+  fi
+  export AMORPH_IN_BENCH_NETNS=1 BENCH_TMP=$tmp
+  exec unshare -n sh -c 'ip link set lo up && ip route add 224.0.0.0/4 dev lo && exec "$0" "$@"' \
+    "$0" --build "$build" --seconds "$seconds" --rate "$rate" --policy "$policy" \
+    --robots "$robots" --kernels "$kernels" --rt-priority "$rt" $([[ $pin == 0 ]] && echo --no-pin)
+fi
+
+# Inside the namespace from here on.
+[[ $(ip -o link | grep -vc ': lo:') == 0 ]] || { echo "not in a private namespace" >&2; exit 1; }
+url='udpm://239.255.76.67:7667?ttl=0'
+[[ $kernels == auto ]] || export AMORPH_KERNELS=$kernels
+serve_pin=() sim_pin=() echo_pin=() ping_pin=()
+if [[ $pin == 1 ]]; then
+  serve_pin=(--cpu 1) sim_pin=(--cpu 0) echo_pin=(--cpu 1) ping_pin=(--cpu 0)
+fi
+rt_cmd=()
+[[ $rt == 0 ]] || rt_cmd=(chrt -f "$rt")
+bodies=(walker_7_main humanoid_2d_9_full cheetah_4_front hopper_3 walker_4_flipped cheetah_7_full
+        humanoid_2d_7_left_leg hopper_5)
+tmp=$BENCH_TMP
+
+echo "# $(date -u +%FT%TZ), $(nproc) cores, load average $(cut -d' ' -f1-3 /proc/loadavg)," \
+     "kernels=$kernels, rt-priority=$rt, pinned=$pin, ${seconds} s per case"
+"${rt_cmd[@]}" "$pingpong" --echo --url "$url" "${echo_pin[@]}" & echo_pid=$!
+sleep 0.3
+echo -n "transport (lcm_pingpong, 580 B at $rate Hz): "
+"${rt_cmd[@]}" "$pingpong" --url "$url" --rate "$rate" --count $((${rate%.*} * 4)) "${ping_pin[@]}"
+kill $echo_pid; wait $echo_pid 2>/dev/null || true
+
+printf '%-7s %-6s %9s %9s %9s %9s %9s %10s %9s %9s %7s\n' robots limbs rtt_p50 rtt_p99 rtt_p999 \
+  rtt_max misses miss_rate act_p50 act_p99 batch
+for n in $robots; do
+  envs=()
+  for ((i = 0; i < n; ++i)); do envs+=("${bodies[i % ${#bodies[@]}]}"); done
+  list=$(IFS=,; echo "${envs[*]}")
+  "${rt_cmd[@]}" "$amorph" serve --policy "$policy" --lcm-url "$url" --stats-seconds 0 \
+    "${serve_pin[@]}" 2>"$tmp/serve.err" & serve_pid=$!
+  for _ in $(seq 100); do grep -q "for up to" "$tmp/serve.err" && break; sleep 0.05; done
+  "${rt_cmd[@]}" "$amorph" sim --envs "$list" --rate "$rate" --seconds "$seconds" --lcm-url "$url" \
+    --json "${sim_pin[@]}" >"$tmp/sim.json"
+  kill -TERM $serve_pid; wait $serve_pid || true
+  /usr/bin/python3 - "$tmp/sim.json" "$tmp/serve.err" "$n" <<'PY'
+import json, re, sys
+sim = json.load(open(sys.argv[1]))
+final = [l for l in open(sys.argv[2]) if "final:" in l][-1]
+act = re.search(r"act p50 ([0-9.]+) us p99 ([0-9.]+) us", final)
+batch = re.search(r"batch mean ([0-9.]+)", final)
+a = sim["all"]
+limbs = sum(r["limbs"] for r in sim["robots"])
+f = lambda v: "-" if v is None else "%.0f" % v
+print("%-7s %-6d %9s %9s %9s %9s %9d %9.3f%% %9s %9s %7s" % (
+    sys.argv[3], limbs, f(a["rtt_p50_us"]), f(a["rtt_p99_us"]), f(a["rtt_p999_us"]),
+    f(a["rtt_max_us"]), a["deadline_misses"], 100.0 * a["miss_rate"], act.group(1), act.group(2),
+    batch.group(1)))
+if sim["overruns"]:
+    print("        (sim overran its 1/rate slot %d times)" % sim["overruns"])
+PY
+done
