@@ -15,6 +15,8 @@ void add_sim_options(ArgParser& args, bool random_flag) {
             "(docs/sim_bridge.md)");
   args.flag("--recompute-kinematics",
             "tokens from kinematics recomputed after the step (docs/sim_bridge.md)");
+  args.flag("--xpos-aliasing",
+            "the reference code's absolute limb x (mujoco-py view aliasing, docs/sim_bridge.md)");
 }
 
 std::unique_ptr<SimDriver> SimDriver::create(ArgParser& args, std::string* error) {
@@ -36,6 +38,7 @@ std::unique_ptr<SimDriver> SimDriver::create(ArgParser& args, std::string* error
   options.fixed_humanoid_limb_types = args.set("--fixed-limb-types");
   options.fixed_nervenet_cheetah_limb_types = args.set("--fixed-limb-types");
   options.recompute_kinematics_after_step = args.set("--recompute-kinematics");
+  options.mujoco_py_xpos_aliasing = args.set("--xpos-aliasing");
   sim::EnvResult made = sim::Env::create(*morphology, driver->seed_, options);
   if (!made.ok()) {
     *error = made.error;

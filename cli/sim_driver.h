@@ -19,7 +19,8 @@
 
 namespace amorph::cli {
 
-// Declares --env, --policy, --random, --seed, --fixed-limb-types, --recompute-kinematics.
+// Declares --env, --policy, --random, --seed, --fixed-limb-types,
+// --recompute-kinematics, --xpos-aliasing.
 void add_sim_options(ArgParser& args, bool random_flag);
 
 struct EpisodeStats {

@@ -125,6 +125,28 @@ TEST_F(EnvTest, TokensMatchHandComputedKinematics) {
   EXPECT_TRUE(all_close(tokens, expected, expected.size(), 2e-6, 1e-6));
 }
 
+TEST_F(EnvTest, MujocoPyXposAliasingAsTheReferenceCodeComputedIt) {
+  // The reference zeroed the torso's x in data.xpos before reading the other limbs: they carry
+  // their world x, and the torso's velocity is that of the torso-fixed point at world x = 0.
+  EnvOptions o;
+  o.mujoco_py_xpos_aliasing = true;
+  auto aliased = make_env(planar_morphology(), 1, o);
+  auto plain = make_env(planar_morphology());
+  const double x = 0.7, th = 0.2, vz = -0.2, wth = 0.7;
+  for (Env* e : {aliased.get(), plain.get()}) place(*e, {x, 1.1, th, 0.4, -0.9}, {0.5, vz, wth, 1.3, -2.1});
+  const std::vector<float> a = observe(*aliased), p = observe(*plain);
+  EXPECT_FLOAT_EQ(a[0], 0.0f);                                      // torso x
+  EXPECT_FLOAT_EQ(a[19 + 0], static_cast<float>(p[19 + 0] + x));    // thigh: world x
+  EXPECT_FLOAT_EQ(a[38 + 0], static_cast<float>(p[38 + 0] + x));    // shin: world x
+  // (0, w, 0) x (0 - x, 0, 0) = (0, 0, w x): only the torso's z velocity changes.
+  EXPECT_NEAR(a[5], vz + wth * x, 1e-6);
+  EXPECT_FLOAT_EQ(a[3], p[3]);
+  for (size_t k = 0; k < a.size(); ++k) {
+    if (k == 0 || k == 5 || k == 19 || k == 38) continue;
+    EXPECT_EQ(a[k], p[k]) << "feature " << k;
+  }
+}
+
 TEST_F(EnvTest, LinearVelocityClippedAngularNot) {
   auto env = make_env(planar_morphology());
   place(*env, {0, 1.25, 0, 0, 0}, {50, -30, 25, 0, 0});

@@ -417,13 +417,22 @@ void Env::observe(float* tokens) const noexcept {
   const mjData* d = s.data.get();
   const int n = limbs(), F = s.features, slots = s.morphology.type_slots, nv = m->nv;
   const double torso_x = d->xpos[3 * 1 + 0];
+  const bool aliasing = s.options.mujoco_py_xpos_aliasing;
   for (int i = 0; i < n; ++i) {
     const int b = i + 1;
     float* t = tokens + static_cast<size_t>(i) * F;
-    t[0] = static_cast<float>(d->xpos[3 * b] - torso_x);
+    // With the reference's aliasing (EnvOptions) the torso reads 0 and the rest their world x.
+    const double x_offset = aliasing ? (i == 0 ? torso_x : 0.0) : torso_x;
+    t[0] = static_cast<float>(d->xpos[3 * b] - x_offset);
     t[1] = static_cast<float>(d->xpos[3 * b + 1]);
     t[2] = static_cast<float>(d->xpos[3 * b + 2]);
-    mj_jacBody(m, d, s.jacp.data(), s.jacr.data(), b);
+    if (aliasing && i == 0) {
+      // mj_jacBody at the torso's xpos after the reference zeroed its x in place.
+      const mjtNum point[3] = {0.0, d->xpos[3 * b + 1], d->xpos[3 * b + 2]};
+      mj_jac(m, d, s.jacp.data(), s.jacr.data(), point, b);
+    } else {
+      mj_jacBody(m, d, s.jacp.data(), s.jacr.data(), b);
+    }
     for (int r = 0; r < 3; ++r) {
       double linear = 0, angular = 0;
       for (int v = 0; v < nv; ++v) {

@@ -42,8 +42,10 @@ struct mjData_;
 
 namespace amorph::sim {
 
-// Departures from the reference, each off by default (the reference's behaviour).
+// Where the reference's code and what it meant differ. Each default is stated; docs/sim_bridge.md
+// ("The reference's quirks") gives the evidence for each.
 struct EnvOptions {
+  // Default (false): the reference's behaviour, for this and the next two.
   // The reference matches humanoid limb types against body names with the strings 'hip',
   // 'knee', 'shoulder' and 'elbow', which are joint names, so every humanoid limb (torso
   // included) gets an all-zero type vector. true: the morphology's intended_limb_types instead
@@ -58,6 +60,13 @@ struct EnvOptions {
   // qpos and qvel. true: recompute kinematics after the last substep so every token field
   // describes the state after the step (costs one mj_kinematics + mj_comPos per step).
   bool recompute_kinematics_after_step = false;
+  // The reference's _get_obs subtracts the torso's x in place from mujoco-py's get_body_xpos(),
+  // a writable view of data.xpos: the torso row becomes 0 before the other limbs read the
+  // torso's x (now 0), so every non-torso limb carries its absolute world x, and the torso's
+  // xvelp is the Jacobian at the zeroed point (0, y, z), which adds w_y * x_torso to its z
+  // velocity. Default (false): x relative to the torso as facts.md 3.1 and DESIGN.md state it.
+  // true: the reference code's tokens.
+  bool mujoco_py_xpos_aliasing = false;
 };
 
 enum class StepStatus : int {
