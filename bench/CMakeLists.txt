@@ -13,3 +13,10 @@ if(TARGET amorph_node)
   add_executable(lcm_pingpong lcm_pingpong.cpp)
   target_link_libraries(lcm_pingpong PRIVATE amorph_node amorph_cli_args)
 endif()
+
+# trainer/nn: one full TD3 iteration of the C++ trainer; bench/td3_vs_torch.py runs it beside
+# the same computation in PyTorch (bench/td3_vs_torch_model.py).
+if(TARGET amorph_nn)
+  add_executable(td3_vs_torch td3_vs_torch.cpp)
+  target_link_libraries(td3_vs_torch PRIVATE amorph_nn amorph_cli_args)
+endif()

@@ -85,6 +85,11 @@ TEST_P(LinearTest, BackwardMatchesFiniteDifferences) {
   Vec dx2(N * C, 0.0);
   linear_backward<double>(dx2.data(), nullptr, nullptr, R.data(), x.data(), w.data(), N, C, OC);
   EXPECT_TRUE(all_close(dx2, dx, dx.size(), 1e-12, 1e-12));
+  // kOverwrite replaces whatever dinp held.
+  Vec dx3 = normal_vector(N * C, rng);
+  linear_backward<double>(dx3.data(), nullptr, nullptr, R.data(), x.data(), w.data(), N, C, OC,
+                          GradMode::kOverwrite);
+  EXPECT_TRUE(all_close(dx3, dx, dx.size(), 1e-12, 1e-12));
 }
 
 INSTANTIATE_TEST_SUITE_P(Shapes, LinearTest,
@@ -135,6 +140,13 @@ TEST_P(LayerNormTest, BackwardMatchesFiniteDifferences) {
                           {"weight", w.data(), dw.data(), dw.size()},
                           {"bias", b.data(), db.data(), db.size()}},
                          loss);
+  // kOverwrite replaces whatever dinp held.
+  Vec dx2 = normal_vector(N * C, rng);
+  layernorm_forward<double>(y.data(), mean.data(), rstd.data(), x.data(), w.data(), b.data(), N,
+                            C, 1e-5);
+  layernorm_backward<double>(dx2.data(), nullptr, nullptr, R.data(), x.data(), w.data(),
+                             mean.data(), rstd.data(), N, C, GradMode::kOverwrite);
+  EXPECT_TRUE(all_close(dx2, dx, dx.size(), 1e-12, 1e-12));
 }
 
 INSTANTIATE_TEST_SUITE_P(Shapes, LayerNormTest,
@@ -263,6 +275,15 @@ TEST(Activations, ReluForwardAndBackward) {
     return dot(y.data(), R.data(), 50);
   };
   expect_gradients_match({{"inp", x.data(), dx.data(), 50}}, loss);
+}
+
+TEST(Activations, ReluBackwardInPlaceEqualsAccumulating) {
+  std::mt19937_64 rng(15);
+  Vec x = normal_vector(30, rng), y(30), R = normal_vector(30, rng), dx(30, 0.0);
+  relu_forward<double>(y.data(), x.data(), 30);
+  relu_backward<double>(dx.data(), R.data(), y.data(), 30);
+  relu_backward_inplace<double>(R.data(), y.data(), 30);
+  EXPECT_EQ(R, dx);
 }
 
 TEST(Activations, TanhForwardAndBackward) {

@@ -232,10 +232,16 @@ void check_ClipGradNorm() {
 }
 
 // How far each weight of a network moved from its initial value (`initial`, a group of the
-// input arrays), ours against PyTorch's, to abs_tol. Returns the largest movement of ours.
+// input arrays), ours against PyTorch's. Adam divides by sqrt(v) + eps, so a weight whose
+// gradient is near zero (below Adam's eps = 1e-8, or pure rounding noise, like the key bias whose
+// exact gradient is 0) takes a step set by rounding on both sides. So: every weight within
+// hard_tol, and all but a fraction `outliers` of them within tol. Returns the largest movement.
 double expect_moved_alike(const std::string& prefix, const std::string& initial,
-                          const TransformerModel& model, const float* params, double abs_tol) {
-  double moved = 0;
+                          const TransformerModel& model, const float* params, double tol,
+                          double hard_tol, double outliers = 1e-4) {
+  double moved = 0, worst = 0;
+  size_t over = 0, total = 0;
+  std::string worst_name;
   for (const TensorSlot& s : model.tensors) {
     const std::vector<float>& theirs = torch(prefix + s.name);
     const std::vector<float>& before = g_run->in.at(initial + s.name).data;
@@ -243,14 +249,21 @@ double expect_moved_alike(const std::string& prefix, const std::string& initial,
       ADD_FAILURE() << prefix << s.name << ": " << theirs.size() << " values, expected " << s.count;
       continue;
     }
-    std::vector<double> ours_delta(s.count), theirs_delta(s.count);
     for (size_t i = 0; i < s.count; ++i) {
-      ours_delta[i] = static_cast<double>(params[s.offset + i]) - before[i];
-      theirs_delta[i] = static_cast<double>(theirs[i]) - before[i];
-      moved = std::max(moved, std::abs(ours_delta[i]));
+      const double ours_delta = static_cast<double>(params[s.offset + i]) - before[i];
+      const double theirs_delta = static_cast<double>(theirs[i]) - before[i];
+      const double diff = std::abs(ours_delta - theirs_delta);
+      moved = std::max(moved, std::abs(ours_delta));
+      over += diff > tol;
+      if (diff > worst) worst = diff, worst_name = s.name + "[" + std::to_string(i) + "]";
     }
-    EXPECT_TRUE(all_close(ours_delta, theirs_delta, s.count, abs_tol)) << prefix << s.name;
+    total += s.count;
   }
+  EXPECT_LE(worst, hard_tol) << prefix << worst_name;
+  EXPECT_LE(static_cast<double>(over), outliers * total)
+      << prefix << ": " << over << " of " << total << " weights differ by more than " << tol;
+  std::printf("%-22s %7zu weights, %3zu over %.0e, worst %.2g (%s)\n", prefix.c_str(), total,
+              over, tol, worst, worst_name.c_str());
   return moved;
 }
 
@@ -272,25 +285,28 @@ void check_Td3IterationsWithOneAndTwoThreads() {
         EXPECT_NEAR(r.actor_grad_norm, actor_norm, 1e-4 * actor_norm) << it;
       }
     }
-    // Online networks: Adam steps of about lr = 1e-4, to 5% of a step. Most weights agree to
-    // 1e-7; the few that differ more (about 2e-6) have gradients near Adam's eps = 1e-8, where
-    // g / (|g| + eps) magnifies float rounding. Targets move by tau = 0.046 of that: to 3e-7.
-    const double online_tol = 5e-6, target_tol = 3e-7;
+    // Online networks take Adam steps of about lr = 1e-4: within 1% of a step (all but 1e-4 of
+    // the weights) and 20% (all). Targets move by tau = 0.046 of that: 2% and 40% of their step.
+    const double online_tol = 1e-6, online_hard = 2e-5;
+    const double target_tol = 1e-7, target_hard = 0.046 * online_hard * 2;
     const Td3Networks& nets = g_run->learner[k]->networks();
     const size_t pc = nets.critic_model.param_floats;
     const TransformerModel& a = nets.actor_model;
     const TransformerModel& c = nets.critic_model;
-    const double actor_moved =
-        expect_moved_alike("td3/actor/", "actor/", a, nets.actor.data(), online_tol);
-    const double actor_target_moved = expect_moved_alike("td3/actor_target/", "actor/", a,
-                                                         nets.actor_target.data(), target_tol);
-    const double critic_moved =
-        expect_moved_alike("td3/critic1/", "critic1/", c, nets.critic.data(), online_tol);
-    expect_moved_alike("td3/critic2/", "critic2/", c, nets.critic.data() + pc, online_tol);
-    const double critic_target_moved = expect_moved_alike(
-        "td3/critic1_target/", "critic1/", c, nets.critic_target.data(), target_tol);
+    const double actor_moved = expect_moved_alike("td3/actor/", "actor/", a, nets.actor.data(),
+                                                  online_tol, online_hard);
+    const double actor_target_moved =
+        expect_moved_alike("td3/actor_target/", "actor/", a, nets.actor_target.data(), target_tol,
+                           target_hard);
+    const double critic_moved = expect_moved_alike("td3/critic1/", "critic1/", c,
+                                                   nets.critic.data(), online_tol, online_hard);
+    expect_moved_alike("td3/critic2/", "critic2/", c, nets.critic.data() + pc, online_tol,
+                       online_hard);
+    const double critic_target_moved =
+        expect_moved_alike("td3/critic1_target/", "critic1/", c, nets.critic_target.data(),
+                           target_tol, target_hard);
     expect_moved_alike("td3/critic2_target/", "critic2/", c, nets.critic_target.data() + pc,
-                       target_tol);
+                       target_tol, target_hard);
     // The comparisons are meaningful: everything moved by far more than its tolerance (two actor
     // steps, three critic steps, two Polyak updates).
     const double lr = Td3Config{}.lr, tau = Td3Config{}.tau;
@@ -298,7 +314,7 @@ void check_Td3IterationsWithOneAndTwoThreads() {
     EXPECT_GT(critic_moved, 2.5 * lr);
     EXPECT_GT(actor_target_moved, 1.5 * tau * lr);
     EXPECT_GT(critic_target_moved, 1.5 * tau * lr);
-    EXPECT_GT(1.5 * tau * lr, 10 * target_tol);
+    EXPECT_GT(1.5 * tau * lr, 50 * target_tol);
     std::printf("%d thread(s): moved actor %.3g, critic %.3g, actor target %.3g, critic target "
                 "%.3g\n", k + 1, actor_moved, critic_moved, actor_target_moved,
                 critic_target_moved);

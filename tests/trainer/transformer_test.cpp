@@ -133,6 +133,12 @@ TEST(EncoderLayer, BackwardMatchesFiniteDifferences) {
           probes.push_back({s.name, params.data() + s.offset, grads.data() + s.offset, s.count});
       SCOPED_TRACE(pre_norm ? "pre-norm" : "post-norm");
       expect_gradients_match(probes, loss);
+      // kOverwrite writes the same input gradient over whatever dinp held.
+      encoder_layer_forward<double>(acts, x.data(), p.layers[0], dims);
+      Vec dx_over = normal_vector(x.size(), rng);
+      encoder_layer_backward<double>(dx_over.data(), nullptr, ws.scratch, R.data(), acts,
+                                     x.data(), p.layers[0], dims, GradMode::kOverwrite);
+      EXPECT_TRUE(all_close(dx_over, dx, dx.size(), 1e-12, 1e-10));
     }
 }
 

@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <limits>
 
 #include "eigen_maps.h"
 
@@ -13,10 +14,8 @@ using detail::ArrayMap;
 using detail::ConstArrayMap;
 using detail::ConstMatMap;
 using detail::ConstRowVecMap;
-using detail::ConstStridedMap;
 using detail::MatMap;
 using detail::RowVecMap;
-using detail::StridedMap;
 
 template <typename T>
 void linear_forward(T* out, const T* inp, const T* weight, const T* bias, const T* residual,
@@ -24,20 +23,30 @@ void linear_forward(T* out, const T* inp, const T* weight, const T* bias, const 
   MatMap<T> y(out, N, OC);
   ConstMatMap<T> x(inp, N, C);
   ConstMatMap<T> w(weight, OC, C);
-  if (residual) {
-    if (residual != out) y = ConstMatMap<T>(residual, N, OC);
+  // One pass writes the bias (and residual) into out; the product then accumulates onto it, which
+  // costs the GEMM nothing extra.
+  if (residual && bias)
+    y = ConstMatMap<T>(residual, N, OC).rowwise() + ConstRowVecMap<T>(bias, OC);
+  else if (residual && residual != out)
+    y = ConstMatMap<T>(residual, N, OC);
+  else if (bias && !residual)
+    y = ConstRowVecMap<T>(bias, OC).replicate(N, 1);
+  if (residual || bias)
     y.noalias() += x * w.transpose();
-  } else {
+  else
     y.noalias() = x * w.transpose();
-  }
-  if (bias) y.rowwise() += ConstRowVecMap<T>(bias, OC);
 }
 
 template <typename T>
 void linear_backward(T* dinp, T* dweight, T* dbias, const T* dout, const T* inp, const T* weight,
-                     int N, int C, int OC) {
+                     int N, int C, int OC, GradMode mode) {
   ConstMatMap<T> dy(dout, N, OC);
-  if (dinp) MatMap<T>(dinp, N, C).noalias() += dy * ConstMatMap<T>(weight, OC, C);
+  if (dinp) {
+    if (mode == GradMode::kOverwrite)
+      MatMap<T>(dinp, N, C).noalias() = dy * ConstMatMap<T>(weight, OC, C);
+    else
+      MatMap<T>(dinp, N, C).noalias() += dy * ConstMatMap<T>(weight, OC, C);
+  }
   if (dweight) MatMap<T>(dweight, OC, C).noalias() += dy.transpose() * ConstMatMap<T>(inp, N, C);
   if (dbias) RowVecMap<T>(dbias, OC) += dy.colwise().sum();
 }
@@ -59,7 +68,8 @@ void layernorm_forward(T* out, T* mean, T* rstd, const T* inp, const T* weight, 
 
 template <typename T>
 void layernorm_backward(T* dinp, T* dweight, T* dbias, const T* dout, const T* inp,
-                        const T* weight, const T* mean, const T* rstd, int N, int C) {
+                        const T* weight, const T* mean, const T* rstd, int N, int C,
+                        GradMode mode) {
   ConstArrayMap<T> w(weight, C);
   for (int i = 0; i < N; ++i) {
     const size_t row = static_cast<size_t>(i) * C;
@@ -70,32 +80,59 @@ void layernorm_backward(T* dinp, T* dweight, T* dbias, const T* dout, const T* i
     const T dnorm_norm_mean = (dnorm * norm).sum() / T(C);
     if (dweight) ArrayMap<T>(dweight, C) += dy * norm;
     if (dbias) ArrayMap<T>(dbias, C) += dy;
-    ArrayMap<T>(dinp + row, C) += (dnorm - dnorm_mean - norm * dnorm_norm_mean) * rstd[i];
+    if (mode == GradMode::kOverwrite)
+      ArrayMap<T>(dinp + row, C) = (dnorm - dnorm_mean - norm * dnorm_norm_mean) * rstd[i];
+    else
+      ArrayMap<T>(dinp + row, C) += (dnorm - dnorm_mean - norm * dnorm_norm_mean) * rstd[i];
   }
 }
 
+namespace {
+
+// The attention kernels work on one head of one sample at a time: L is a handful of limbs, so
+// matrix-product calls would cost more in dispatch and packing than the arithmetic. Dot
+// products go through Eigen (vectorised reductions); the rest are axpy loops the compiler
+// vectorises. Row strides: q, k, v and their gradients 3D, ctx and its gradient D.
+
+template <typename T>
+inline T dot(const T* a, const T* b, int n) {
+  return ConstRowVecMap<T>(a, n).dot(ConstRowVecMap<T>(b, n));
+}
+
+template <typename T>
+inline void axpy(T* __restrict y, T a, const T* __restrict x, int n) {
+  for (int k = 0; k < n; ++k) y[k] += a * x[k];
+}
+
+}  // namespace
+
 template <typename T>
 void attention_forward(T* out, T* probs, const T* qkv, int B, int L, int D, int H) {
-  const int hs = D / H;
+  const int hs = D / H, ld = 3 * D;
   const T scale = T(1) / std::sqrt(T(hs));
-  const Eigen::OuterStride<> qkv_stride(3 * D), out_stride(D);
   for (int b = 0; b < B; ++b) {
-    const T* sample = qkv + static_cast<size_t>(b) * L * 3 * D;
+    const T* sample = qkv + static_cast<size_t>(b) * L * ld;
     for (int h = 0; h < H; ++h) {
-      ConstStridedMap<T> q(sample + h * hs, L, hs, qkv_stride);
-      ConstStridedMap<T> k(sample + D + h * hs, L, hs, qkv_stride);
-      ConstStridedMap<T> v(sample + 2 * D + h * hs, L, hs, qkv_stride);
-      MatMap<T> p(probs + (static_cast<size_t>(b) * H + h) * L * L, L, L);
-      // The 1/sqrt(hs) goes into the exponent: a scaled product would make Eigen evaluate the
-      // product into a heap temporary.
-      p.noalias() = q * k.transpose();
+      const T* q = sample + h * hs;
+      const T* k = sample + D + h * hs;
+      const T* v = sample + 2 * D + h * hs;
+      T* p = probs + (static_cast<size_t>(b) * H + h) * L * L;
       for (int i = 0; i < L; ++i) {
-        auto row = p.row(i).array();
-        row = ((row - row.maxCoeff()) * scale).exp();
-        row /= row.sum();
+        T* row = p + i * L;
+        T mx = -std::numeric_limits<T>::infinity();
+        for (int j = 0; j < L; ++j) {
+          row[j] = dot(q + i * ld, k + j * ld, hs);
+          mx = std::max(mx, row[j]);
+        }
+        // softmax(scale * s): the scale goes into the exponent.
+        T sum = 0;
+        for (int j = 0; j < L; ++j) sum += row[j] = std::exp((row[j] - mx) * scale);
+        const T inv = T(1) / sum;
+        for (int j = 0; j < L; ++j) row[j] *= inv;
+        T* o = out + (static_cast<size_t>(b) * L + i) * D + h * hs;
+        std::fill_n(o, hs, T(0));
+        for (int j = 0; j < L; ++j) axpy(o, row[j], v + j * ld, hs);
       }
-      StridedMap<T>(out + static_cast<size_t>(b) * L * D + h * hs, L, hs, out_stride).noalias() =
-          p * v;
     }
   }
 }
@@ -103,34 +140,38 @@ void attention_forward(T* out, T* probs, const T* qkv, int B, int L, int D, int 
 template <typename T>
 void attention_backward(T* dqkv, T* scratch, const T* dout, const T* qkv, const T* probs, int B,
                         int L, int D, int H) {
-  const int hs = D / H;
+  const int hs = D / H, ld = 3 * D;
   const T scale = T(1) / std::sqrt(T(hs));
-  const Eigen::OuterStride<> qkv_stride(3 * D), out_stride(D);
-  MatMap<T> ds(scratch, L, L);
+  T* ds = scratch;  // (L x L)
   for (int b = 0; b < B; ++b) {
-    const size_t qkv_offset = static_cast<size_t>(b) * L * 3 * D;
-    const T* sample = qkv + qkv_offset;
-    T* dsample = dqkv + qkv_offset;
+    const size_t qkv_offset = static_cast<size_t>(b) * L * ld;
     for (int h = 0; h < H; ++h) {
-      ConstStridedMap<T> q(sample + h * hs, L, hs, qkv_stride);
-      ConstStridedMap<T> k(sample + D + h * hs, L, hs, qkv_stride);
-      ConstStridedMap<T> v(sample + 2 * D + h * hs, L, hs, qkv_stride);
-      StridedMap<T> dq(dsample + h * hs, L, hs, qkv_stride);
-      StridedMap<T> dk(dsample + D + h * hs, L, hs, qkv_stride);
-      StridedMap<T> dv(dsample + 2 * D + h * hs, L, hs, qkv_stride);
-      ConstMatMap<T> p(probs + (static_cast<size_t>(b) * H + h) * L * L, L, L);
-      ConstStridedMap<T> dctx(dout + static_cast<size_t>(b) * L * D + h * hs, L, hs, out_stride);
-      // ctx = p v: dp = dctx vᵀ, dv += pᵀ dctx.
-      ds.noalias() = dctx * v.transpose();
-      dv.noalias() += p.transpose() * dctx;
-      // Softmax rows: ds = p * (dp - sum_j p_j dp_j); then the 1/sqrt(hs) of the scores.
+      const T* q = qkv + qkv_offset + h * hs;
+      const T* k = q + D;
+      const T* v = q + 2 * D;
+      T* dq = dqkv + qkv_offset + h * hs;
+      T* dk = dq + D;
+      T* dv = dq + 2 * D;
+      const T* p = probs + (static_cast<size_t>(b) * H + h) * L * L;
+      const T* dctx = dout + static_cast<size_t>(b) * L * D + h * hs;
       for (int i = 0; i < L; ++i) {
-        const T dot = (p.row(i).array() * ds.row(i).array()).sum();
-        ds.row(i).array() = p.row(i).array() * (ds.row(i).array() - dot) * scale;
+        // ctx_i = sum_j p_ij v_j: dp_ij = dctx_i . v_j, dv_j += p_ij dctx_i.
+        const T* pi = p + i * L;
+        T* dsi = ds + i * L;
+        T dot_pdp = 0;
+        for (int j = 0; j < L; ++j) {
+          dsi[j] = dot(dctx + i * D, v + j * ld, hs);
+          dot_pdp += pi[j] * dsi[j];
+          axpy(dv + j * ld, pi[j], dctx + i * D, hs);
+        }
+        // Softmax rows, then the scale of the scores.
+        for (int j = 0; j < L; ++j) dsi[j] = pi[j] * (dsi[j] - dot_pdp) * scale;
+        // scores_ij = q_i . k_j: dq_i += ds_ij k_j, dk_j += ds_ij q_i.
+        for (int j = 0; j < L; ++j) {
+          axpy(dq + i * ld, dsi[j], k + j * ld, hs);
+          axpy(dk + j * ld, dsi[j], q + i * ld, hs);
+        }
       }
-      // scores = q kᵀ: dq += ds k, dk += dsᵀ q.
-      dq.noalias() += ds * k;
-      dk.noalias() += ds.transpose() * q;
     }
   }
 }
@@ -149,19 +190,18 @@ void mha_forward(T* out, const MhaActivations<T>& acts, const T* inp, const MhaP
 template <typename T>
 void mha_backward(T* dinp, const MhaParams<T>* grads, const MhaScratch<T>& scratch,
                   const T* dout, const MhaActivations<T>& acts, const T* inp,
-                  const MhaParams<T>& params, int B, int L, int D, int H) {
+                  const MhaParams<T>& params, int B, int L, int D, int H, GradMode mode) {
   const int N = B * L;
   const size_t nd = static_cast<size_t>(N) * D;
-  std::memset(scratch.dctx, 0, nd * sizeof(T));
   linear_backward<T>(scratch.dctx, grads ? grads->out_proj_weight : nullptr,
                      grads ? grads->out_proj_bias : nullptr, dout, acts.ctx,
-                     params.out_proj_weight, N, D, D);
-  std::memset(scratch.dqkv, 0, 3 * nd * sizeof(T));
+                     params.out_proj_weight, N, D, D, GradMode::kOverwrite);
+  std::memset(static_cast<void*>(scratch.dqkv), 0, 3 * nd * sizeof(T));
   attention_backward<T>(scratch.dqkv, scratch.dprobs, scratch.dctx, acts.qkv, acts.probs, B, L, D,
                         H);
   linear_backward<T>(dinp, grads ? grads->in_proj_weight : nullptr,
                      grads ? grads->in_proj_bias : nullptr, scratch.dqkv, inp,
-                     params.in_proj_weight, N, D, 3 * D);
+                     params.in_proj_weight, N, D, 3 * D, mode);
 }
 
 template <typename T>
@@ -172,6 +212,11 @@ void relu_forward(T* out, const T* inp, int n) {
 template <typename T>
 void relu_backward(T* dinp, const T* dout, const T* out, int n) {
   for (int i = 0; i < n; ++i) dinp[i] += out[i] > T(0) ? dout[i] : T(0);
+}
+
+template <typename T>
+void relu_backward_inplace(T* d, const T* out, int n) {
+  for (int i = 0; i < n; ++i) d[i] = out[i] > T(0) ? d[i] : T(0);
 }
 
 template <typename T>
@@ -244,10 +289,11 @@ void negative_mean_backward(T* dx, int n, int n_total, T dloss) {
 
 #define AMORPH_NN_INSTANTIATE_OPS(T)                                                          \
   template void linear_forward<T>(T*, const T*, const T*, const T*, const T*, int, int, int); \
-  template void linear_backward<T>(T*, T*, T*, const T*, const T*, const T*, int, int, int);  \
+  template void linear_backward<T>(T*, T*, T*, const T*, const T*, const T*, int, int, int,   \
+                                   GradMode);                                                 \
   template void layernorm_forward<T>(T*, T*, T*, const T*, const T*, const T*, int, int, T);  \
   template void layernorm_backward<T>(T*, T*, T*, const T*, const T*, const T*, const T*,     \
-                                      const T*, int, int);                                    \
+                                      const T*, int, int, GradMode);                          \
   template void attention_forward<T>(T*, T*, const T*, int, int, int, int);                   \
   template void attention_backward<T>(T*, T*, const T*, const T*, const T*, int, int, int,    \
                                       int);                                                   \
@@ -255,9 +301,10 @@ void negative_mean_backward(T* dx, int n, int n_total, T dloss) {
                                const T*, int, int, int, int);                                 \
   template void mha_backward<T>(T*, const MhaParams<T>*, const MhaScratch<T>&, const T*,      \
                                 const MhaActivations<T>&, const T*, const MhaParams<T>&, int, \
-                                int, int, int);                                               \
+                                int, int, int, GradMode);                                     \
   template void relu_forward<T>(T*, const T*, int);                                           \
   template void relu_backward<T>(T*, const T*, const T*, int);                                \
+  template void relu_backward_inplace<T>(T*, const T*, int);                                  \
   template void tanh_forward<T>(T*, const T*, int, T);                                        \
   template void tanh_backward<T>(T*, const T*, const T*, int, T);                             \
   template void scale_forward<T>(T*, const T*, int, T);                                       \

@@ -20,21 +20,24 @@ AdamStep adam_begin_step(AdamState& state, const AdamConfig& c) {
   return s;
 }
 
-void adam_update(float* params, const float* grads, AdamState& state, const AdamStep& s,
-                 size_t begin, size_t end) {
-  float* m = state.m.data();
-  float* v = state.v.data();
+void adam_update(float* params, float* grads, AdamState& state, const AdamStep& s, size_t begin,
+                 size_t end, float grad_scale, bool zero_grads) {
+  float* __restrict p = params;
+  float* __restrict gr = grads;
+  float* __restrict m = state.m.data();
+  float* __restrict v = state.v.data();
   const float neg_step = -s.step_size;
   for (size_t i = begin; i < end; ++i) {
-    const float g = grads[i];
+    const float g = gr[i] * grad_scale;
+    if (zero_grads) gr[i] = 0.0f;
     m[i] = m[i] * s.beta1 + s.one_minus_beta1 * g;   // exp_avg.mul_(b1).add_(g, alpha=1-b1)
     v[i] = v[i] * s.beta2 + s.one_minus_beta2 * g * g;  // exp_avg_sq.mul_(b2).addcmul_(g, g, 1-b2)
     const float denom = std::sqrt(v[i]) / s.bias_correction2_sqrt + s.eps;
-    params[i] = params[i] + neg_step * m[i] / denom;  // param.addcdiv_(m, denom, -step_size)
+    p[i] = p[i] + neg_step * m[i] / denom;  // param.addcdiv_(m, denom, -step_size)
   }
 }
 
-void adam_step(float* params, const float* grads, AdamState& state, const AdamConfig& config,
+void adam_step(float* params, float* grads, AdamState& state, const AdamConfig& config,
                size_t n) {
   adam_update(params, grads, state, adam_begin_step(state, config), 0, n);
 }

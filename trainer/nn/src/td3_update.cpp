@@ -180,22 +180,27 @@ Td3Report Td3Learner::iteration(const Td3Batch& b, int64_t it) {
   const bool clip = config_.grad_clip > 0;
 
   // Sums every thread's gradient over this thread's parameter range into thread 0's array,
-  // clips by the norm of the total and applies Adam. Returns the norm before clipping.
+  // clips by the norm of the total and applies Adam. Every gradient array is left zeroed (the
+  // next iteration's zero_grad, fused into these passes). Returns the norm before clipping.
   auto reduce_clip_adam = [&](int t, float* (ThreadState::*grad), size_t n, float* params,
                               AdamState& adam_state, const AdamStep& step) {
     const auto [lo, hi] = share(n, t, T);
     float* total = threads_[0].get()->*grad;
     for (int u = 1; u < T; ++u) {
-      const float* g = threads_[u].get()->*grad;
-      for (size_t i = lo; i < hi; ++i) total[i] += g[i];
+      float* __restrict g = threads_[u].get()->*grad;
+      float* __restrict sum = total;
+      for (size_t i = lo; i < hi; ++i) {
+        sum[i] += g[i];
+        g[i] = 0.0f;
+      }
     }
     threads_[t]->sum_sq = sum_of_squares(total, lo, hi);
     team_.barrier();
     double sq = 0;
     for (int u = 0; u < T; ++u) sq += threads_[u]->sum_sq;
     const double norm = std::sqrt(sq);
-    if (clip) scale_range(total, clip_coefficient(norm, config_.grad_clip), lo, hi);
-    adam_update(params, total, adam_state, step, lo, hi);
+    const float scale = clip ? clip_coefficient(norm, config_.grad_clip) : 1.0f;
+    adam_update(params, total, adam_state, step, lo, hi, scale, /*zero_grads=*/true);
     return norm;
   };
 
@@ -203,7 +208,7 @@ Td3Report Td3Learner::iteration(const Td3Batch& b, int64_t it) {
   team_.run([&](int t) {
     ThreadState& ts = *threads_[t];
     const auto [begin, end] = share(b.batch, t, T);
-    zero(ts.critic_grad, critic_n);
+    // Gradient arrays are zero here: the constructor zeroes them, reduce_clip_adam re-zeroes.
     if (end > begin) critic_slice(ts, b, static_cast<int>(begin), static_cast<int>(end), n_total);
     else ts.critic_loss = 0;
     team_.barrier();
@@ -214,7 +219,6 @@ Td3Report Td3Learner::iteration(const Td3Batch& b, int64_t it) {
     if (!update_actor) return;
     // The actor step reads the updated critic: every range must be written first.
     team_.barrier();
-    zero(ts.actor_grad, actor_n);
     if (end > begin) actor_slice(ts, b, static_cast<int>(begin), static_cast<int>(end), n_total);
     else ts.actor_loss = 0;
     team_.barrier();

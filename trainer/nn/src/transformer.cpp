@@ -137,48 +137,50 @@ template <typename T>
 void encoder_layer_backward(T* dinp, const EncoderLayerParams<T>* g,
                             const EncoderLayerScratch<T>& s, const T* dout,
                             const EncoderLayerActivations<T>& a, const T* inp,
-                            const EncoderLayerParams<T>& p, const EncoderLayerDims& d) {
+                            const EncoderLayerParams<T>& p, const EncoderLayerDims& d,
+                            GradMode mode) {
   const int N = d.B * d.L, D = d.D, FF = d.FF;
-  const size_t nd = static_cast<size_t>(N) * D, nff = static_cast<size_t>(N) * FF;
+  const size_t nd = static_cast<size_t>(N) * D;
   const MhaParams<T>* gattn = g ? &g->attn : nullptr;
+  constexpr GradMode kOverwrite = GradMode::kOverwrite;
+  // The first contribution to dinp overwrites it in kOverwrite mode; the rest add.
+  auto skip_path = [&](const T* grad) {
+    if (mode == kOverwrite) std::copy_n(grad, nd, dinp);
+    else add_into<T>(dinp, grad, static_cast<int>(nd));
+  };
   if (!d.pre_norm) {
-    // dout = d norm2.
-    zero(s.dres, nd);
+    // dout = d norm2; norm2 = LN2(resid2).
     layernorm_backward<T>(s.dres, g ? g->norm2_weight : nullptr, g ? g->norm2_bias : nullptr,
-                          dout, a.resid2, p.norm2_weight, a.norm2_mean, a.norm2_rstd, N, D);
-    // resid2 = norm1 + linear2(ff): the skip path, then the FFN.
+                          dout, a.resid2, p.norm2_weight, a.norm2_mean, a.norm2_rstd, N, D,
+                          kOverwrite);
+    // resid2 = norm1 + linear2(ReLU(linear1(norm1))): the skip path, then the FFN.
     std::copy_n(s.dres, nd, s.dmid);
-    zero(s.dff, nff);
     linear_backward<T>(s.dff, g ? g->linear2_weight : nullptr, g ? g->linear2_bias : nullptr,
-                       s.dres, a.ff, p.linear2_weight, N, FF, D);
-    zero(s.dff_pre, nff);
-    relu_backward<T>(s.dff_pre, s.dff, a.ff, N * FF);
+                       s.dres, a.ff, p.linear2_weight, N, FF, D, kOverwrite);
+    relu_backward_inplace<T>(s.dff, a.ff, N * FF);
     linear_backward<T>(s.dmid, g ? g->linear1_weight : nullptr, g ? g->linear1_bias : nullptr,
-                       s.dff_pre, a.norm1, p.linear1_weight, N, D, FF);
+                       s.dff, a.norm1, p.linear1_weight, N, D, FF);
     // dmid = d norm1; norm1 = LN1(resid1).
-    zero(s.dres, nd);
     layernorm_backward<T>(s.dres, g ? g->norm1_weight : nullptr, g ? g->norm1_bias : nullptr,
-                          s.dmid, a.resid1, p.norm1_weight, a.norm1_mean, a.norm1_rstd, N, D);
+                          s.dmid, a.resid1, p.norm1_weight, a.norm1_mean, a.norm1_rstd, N, D,
+                          kOverwrite);
     // resid1 = inp + MHA(inp).
-    add_into<T>(dinp, s.dres, static_cast<int>(nd));
+    skip_path(s.dres);
     mha_backward<T>(dinp, gattn, s.attn, s.dres, a.attn, inp, p.attn, d.B, d.L, D, d.H);
   } else {
     // dout = d resid2; resid2 = resid1 + FFN(norm2).
     std::copy_n(dout, nd, s.dmid);
-    zero(s.dff, nff);
     linear_backward<T>(s.dff, g ? g->linear2_weight : nullptr, g ? g->linear2_bias : nullptr,
-                       dout, a.ff, p.linear2_weight, N, FF, D);
-    zero(s.dff_pre, nff);
-    relu_backward<T>(s.dff_pre, s.dff, a.ff, N * FF);
-    zero(s.dres, nd);
+                       dout, a.ff, p.linear2_weight, N, FF, D, kOverwrite);
+    relu_backward_inplace<T>(s.dff, a.ff, N * FF);
     linear_backward<T>(s.dres, g ? g->linear1_weight : nullptr, g ? g->linear1_bias : nullptr,
-                       s.dff_pre, a.norm2, p.linear1_weight, N, D, FF);
+                       s.dff, a.norm2, p.linear1_weight, N, D, FF, kOverwrite);
     layernorm_backward<T>(s.dmid, g ? g->norm2_weight : nullptr, g ? g->norm2_bias : nullptr,
                           s.dres, a.resid1, p.norm2_weight, a.norm2_mean, a.norm2_rstd, N, D);
     // dmid = d resid1; resid1 = inp + MHA(norm1).
-    add_into<T>(dinp, s.dmid, static_cast<int>(nd));
-    zero(s.dres, nd);
-    mha_backward<T>(s.dres, gattn, s.attn, s.dmid, a.attn, a.norm1, p.attn, d.B, d.L, D, d.H);
+    skip_path(s.dmid);
+    mha_backward<T>(s.dres, gattn, s.attn, s.dmid, a.attn, a.norm1, p.attn, d.B, d.L, D, d.H,
+                    kOverwrite);
     layernorm_backward<T>(dinp, g ? g->norm1_weight : nullptr, g ? g->norm1_bias : nullptr,
                           s.dres, inp, p.norm1_weight, a.norm1_mean, a.norm1_rstd, N, D);
   }
@@ -233,7 +235,6 @@ TransformerWorkspace<T>::TransformerWorkspace(const TransformerModel& model, int
     scratch.dres = take(N * D);
     scratch.dmid = take(N * D);
     scratch.dff = take(N * FF);
-    scratch.dff_pre = take(N * FF);
     scratch.attn.dqkv = take(N * 3 * D);
     scratch.attn.dctx = take(N * D);
     scratch.attn.dprobs = take(LL);
@@ -321,31 +322,30 @@ void transformer_backward(T* dinput, const TransformerParams<T>* grads,
                                               : ws.encoded);
   T* cur = ws.dh[0];
   T* other = ws.dh[1];
-  zero(cur, nd);
+  constexpr GradMode kOverwrite = GradMode::kOverwrite;
   if (c.condition_decoder) {
-    zero(ws.ddecoder_input, static_cast<size_t>(N) * DI);
     linear_backward<T>(ws.ddecoder_input, grads ? grads->decoder_weight : nullptr,
                        grads ? grads->decoder_bias : nullptr, ws.ddecoder_out, ws.decoder_input,
-                       params.decoder_weight, N, DI, O);
+                       params.decoder_weight, N, DI, O, kOverwrite);
+    zero(cur, nd);
     concat_backward<T>(cur, dinput, ws.ddecoder_input, N, D, F);
   } else {
     linear_backward<T>(cur, grads ? grads->decoder_weight : nullptr,
                        grads ? grads->decoder_bias : nullptr, ws.ddecoder_out, top,
-                       params.decoder_weight, N, D, O);
+                       params.decoder_weight, N, D, O, kOverwrite);
   }
   if (c.final_norm) {
     const T* below = encoder_layer_output(ws.layers.back(), dims.pre_norm);
-    zero(other, nd);
     layernorm_backward<T>(other, grads ? grads->final_norm_weight : nullptr,
                           grads ? grads->final_norm_bias : nullptr, cur, below,
-                          params.final_norm_weight, ws.final_norm_mean, ws.final_norm_rstd, N, D);
+                          params.final_norm_weight, ws.final_norm_mean, ws.final_norm_rstd, N, D,
+                          kOverwrite);
     std::swap(cur, other);
   }
   for (int l = c.layers - 1; l >= 0; --l) {
     const T* inp = l == 0 ? ws.encoded : encoder_layer_output(ws.layers[l - 1], dims.pre_norm);
-    zero(other, nd);
     encoder_layer_backward<T>(other, grads ? &grads->layers[l] : nullptr, ws.scratch, cur,
-                              ws.layers[l], inp, params.layers[l], dims);
+                              ws.layers[l], inp, params.layers[l], dims, kOverwrite);
     std::swap(cur, other);
   }
   // encoded = encoder_scale * (input Wᵀ + b).
@@ -465,7 +465,8 @@ void import_policy(T* params, const TransformerModel& model, const Policy& polic
   template void encoder_layer_backward<T>(T*, const EncoderLayerParams<T>*,                     \
                                           const EncoderLayerScratch<T>&, const T*,              \
                                           const EncoderLayerActivations<T>&, const T*,          \
-                                          const EncoderLayerParams<T>&, const EncoderLayerDims&);\
+                                          const EncoderLayerParams<T>&, const EncoderLayerDims&,\
+                                          GradMode);                                            \
   template class TransformerWorkspace<T>;                                                       \
   template void transformer_forward<T>(TransformerWorkspace<T>&, const TransformerModel&,       \
                                        const TransformerParams<T>&, const T*, int, int);        \

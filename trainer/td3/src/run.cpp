@@ -57,6 +57,10 @@ std::string metrics_path(const std::string& d) { return d + "/metrics.csv"; }
 std::string eval_path(const std::string& d) { return d + "/eval.csv"; }
 std::string curve_path(const std::string& d) { return d + "/learning_curve.svg"; }
 
+bool write_file_atomic(const std::string& path, const std::string& content, std::string* error) {
+  return io::write_file_atomic(path, content.data(), content.size(), error);
+}
+
 std::string utc_now() {
   const std::time_t t = std::time(nullptr);
   std::tm tm{};

@@ -21,9 +21,10 @@ std::string real_text(double v) {
   return buf;
 }
 
+// Env names may contain commas (one-line variants such as "walker:left1,right1"): ';' apart.
 std::string join(const std::vector<std::string>& v) {
   std::string s;
-  for (size_t i = 0; i < v.size(); ++i) s += (i ? "," : "") + v[i];
+  for (size_t i = 0; i < v.size(); ++i) s += (i ? ";" : "") + v[i];
   return s;
 }
 
@@ -135,7 +136,7 @@ const std::vector<Descriptor>& descriptors() {
     std::vector<Descriptor> t;
     t.push_back({"preset", Kind::kString, "the preset the network came from (paper, small)",
                  [](const TrainConfig& c) { return c.preset; }, nullptr});
-    t.push_back({"envs", Kind::kList, "training morphologies (sorted)",
+    t.push_back({"envs", Kind::kList, "training morphologies (sorted, separated by ';')",
                  [](const TrainConfig& c) { return join(c.envs); }, nullptr});
     // The network.
     t.push_back({"features_per_token", Kind::kInteger, "floats per limb token (from the envs)",

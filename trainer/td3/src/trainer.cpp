@@ -360,6 +360,37 @@ std::vector<uint8_t> Trainer::export_actor(const std::string& created_utc,
 
 // ---- checkpoints ----------------------------------------------------------------------------
 
+TrainError read_checkpoint_config(const std::string& path, TrainConfig* config,
+                                  std::string* error) {
+  io::FileReader r(path, kMagic, kVersion);
+  const std::string text = r.ok() ? r.str() : "";
+  if (!r.ok()) {
+    *error = r.error();
+    return r.missing() ? TrainError::kNoCheckpoint : TrainError::kCorruptCheckpoint;
+  }
+  TrainConfig c = paper_config();
+  std::istringstream in(text);
+  for (std::string line; std::getline(in, line);) {
+    const size_t eq = line.find('=');
+    if (eq == std::string::npos) continue;
+    const std::string key = line.substr(0, eq), value = line.substr(eq + 1);
+    if (key == "preset") {
+      c.preset = value;
+    } else if (key == "envs") {
+      c.envs.clear();
+      std::istringstream names(value);
+      for (std::string name; std::getline(names, name, ';');) c.envs.push_back(name);
+    } else if (key == "features_per_token" || key == "token_layout") {
+      // Derived from the envs.
+    } else if (std::string why = set_field(c, key, value); !why.empty()) {
+      *error = path + ": its configuration does not read back (" + why + ")";
+      return TrainError::kCorruptCheckpoint;
+    }
+  }
+  *config = c;
+  return TrainError::kNone;
+}
+
 bool Trainer::save(const std::string& path, std::string* error) const {
   io::FileWriter w(path, kMagic, kVersion);
   w.str(config_text(config_));

@@ -12,7 +12,9 @@
 //   - <op>_forward writes its outputs (overwrites them).
 //   - <op>_backward ADDS into every gradient it writes: parameter gradients (dweight, dbias) and
 //     input gradients (dinp) alike. Callers zero what needs zeroing; that is how gradients of
-//     a tensor used twice (residual connections) sum up.
+//     a tensor used twice (residual connections) sum up. Where a caller would only zero dinp to
+//     add into it once, GradMode::kOverwrite writes it instead (it saves a pass over memory);
+//     parameter gradients always accumulate.
 //   - A null gradient pointer means "not needed": that part of the backward is skipped (no
 //     parameter gradients for a frozen critic, no gradient for the raw tokens).
 //   - Gradients never alias their forward tensors unless a function says so.
@@ -26,6 +28,9 @@
 
 namespace amorph::nn {
 
+// What a backward does with the input gradient dinp: add into it (the rule) or overwrite it.
+enum class GradMode { kAccumulate, kOverwrite };
+
 // out = inp weightᵀ + bias (+ residual). residual may equal out (in-place accumulation).
 // Nullable: bias, residual.
 template <typename T>
@@ -37,7 +42,8 @@ void linear_forward(T* out /*(N x OC)*/, const T* inp /*(N x C)*/, const T* weig
 template <typename T>
 void linear_backward(T* dinp /*(N x C)*/, T* dweight /*(OC x C)*/, T* dbias /*(OC)*/,
                      const T* dout /*(N x OC)*/, const T* inp /*(N x C)*/,
-                     const T* weight /*(OC x C)*/, int N, int C, int OC);
+                     const T* weight /*(OC x C)*/, int N, int C, int OC,
+                     GradMode mode = GradMode::kAccumulate);
 
 // out = (inp - mean) * rstd * weight + bias per row, with the biased variance (nn.LayerNorm).
 // Also writes each row's mean and rstd = 1 / sqrt(var + eps) for the backward.
@@ -51,7 +57,7 @@ template <typename T>
 void layernorm_backward(T* dinp /*(N x C)*/, T* dweight /*(C)*/, T* dbias /*(C)*/,
                         const T* dout /*(N x C)*/, const T* inp /*(N x C)*/,
                         const T* weight /*(C)*/, const T* mean /*(N)*/, const T* rstd /*(N)*/,
-                        int N, int C);
+                        int N, int C, GradMode mode = GradMode::kAccumulate);
 
 // Scaled dot-product attention of every head inside each sample, no mask:
 //   per sample b and head h, with Q, K, V the head's columns of qkv (q | k | v blocks of D):
@@ -105,7 +111,7 @@ template <typename T>
 void mha_backward(T* dinp /*(N x D)*/, const MhaParams<T>* grads, const MhaScratch<T>& scratch,
                   const T* dout /*(N x D)*/, const MhaActivations<T>& acts,
                   const T* inp /*(N x D)*/, const MhaParams<T>& params, int B, int L, int D,
-                  int H);
+                  int H, GradMode mode = GradMode::kAccumulate);
 
 // out = max(inp, 0). out may equal inp.
 template <typename T>
@@ -113,6 +119,9 @@ void relu_forward(T* out /*(n)*/, const T* inp /*(n)*/, int n);
 // dinp += dout * [out > 0], from the forward's output.
 template <typename T>
 void relu_backward(T* dinp /*(n)*/, const T* dout /*(n)*/, const T* out /*(n)*/, int n);
+// The same in place: d = d * [out > 0] turns the output's gradient into the input's.
+template <typename T>
+void relu_backward_inplace(T* d /*(n)*/, const T* out /*(n)*/, int n);
 
 // out = scale * tanh(inp). scale must be nonzero (the backward reads tanh back from out).
 template <typename T>

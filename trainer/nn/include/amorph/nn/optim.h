@@ -48,14 +48,18 @@ struct AdamStep {
 // Counts one step and returns its scalars; call once per step, before adam_update.
 AdamStep adam_begin_step(AdamState& state, const AdamConfig& config);
 
-// On [begin, end), as torch.optim.Adam (1.13, single-tensor path):
+// On [begin, end), as torch.optim.Adam (1.13, single-tensor path), with g = grads * grad_scale:
 //   m = beta1 m + (1 - beta1) g;  v = beta2 v + (1 - beta2) g²;
 //   p -= step_size m / (sqrt(v) / sqrt(1 - beta2^t) + eps).
-void adam_update(float* params /*(n)*/, const float* grads /*(n)*/, AdamState& state,
-                 const AdamStep& step, size_t begin, size_t end);
+// grad_scale is clip_grad_norm_'s factor applied on the fly (g is then exactly the clipped
+// gradient PyTorch would hold); zero_grads leaves grads zeroed for the next step (zero_grad in
+// the same pass over memory).
+void adam_update(float* params /*(n)*/, float* grads /*(n)*/, AdamState& state,
+                 const AdamStep& step, size_t begin, size_t end, float grad_scale = 1.0f,
+                 bool zero_grads = false);
 
 // Both of the above over the whole array.
-void adam_step(float* params /*(n)*/, const float* grads /*(n)*/, AdamState& state,
+void adam_step(float* params /*(n)*/, float* grads /*(n)*/, AdamState& state,
                const AdamConfig& config, size_t n);
 
 // Sum of squares of grads[begin, end), accumulated in double.

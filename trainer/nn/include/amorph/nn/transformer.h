@@ -117,7 +117,6 @@ struct EncoderLayerScratch {
   T* dres = nullptr;     // (N x D)
   T* dmid = nullptr;     // (N x D)
   T* dff = nullptr;      // (N x FF)
-  T* dff_pre = nullptr;  // (N x FF)
   MhaScratch<T> attn;    // dqkv (N x 3D), dctx (N x D), dprobs (L x L)
 };
 
@@ -136,12 +135,14 @@ template <typename T>
 const T* encoder_layer_output(const EncoderLayerActivations<T>& acts, bool pre_norm) {
   return pre_norm ? acts.resid2 : acts.norm2;
 }
-// dinp += d(output)/d(inp) applied to dout; grads (nullable) += parameter gradients.
+// dinp += (or, kOverwrite, =) the input gradient for dout; grads (nullable) += the parameter
+// gradients.
 template <typename T>
 void encoder_layer_backward(T* dinp /*(N x D)*/, const EncoderLayerParams<T>* grads,
                             const EncoderLayerScratch<T>& scratch, const T* dout /*(N x D)*/,
                             const EncoderLayerActivations<T>& acts, const T* inp /*(N x D)*/,
-                            const EncoderLayerParams<T>& params, const EncoderLayerDims& dims);
+                            const EncoderLayerParams<T>& params, const EncoderLayerDims& dims,
+                            GradMode mode = GradMode::kAccumulate);
 
 template <typename T>
 class TransformerWorkspace {

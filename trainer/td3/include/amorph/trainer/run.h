@@ -80,6 +80,9 @@ std::string metrics_path(const std::string& dir);
 std::string eval_path(const std::string& dir);
 std::string curve_path(const std::string& dir);
 
+// Writes `content` to `path` atomically and durably (temporary file, fsync, rename).
+bool write_file_atomic(const std::string& path, const std::string& content, std::string* error);
+
 // "2024-05-01T12:34:56Z", now.
 std::string utc_now();
 

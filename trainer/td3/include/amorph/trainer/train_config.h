@@ -72,7 +72,8 @@ std::string validate(const TrainConfig& config);
 
 // One named field of the configuration. Keys are snake_case; the command line spells them with
 // dashes (--expl-noise). value is canonical text: integers in decimal, reals with 17 significant
-// digits (exact round trip), bools as true/false, lists comma-separated.
+// digits (exact round trip), bools as true/false, the env list separated by ';' (names may
+// hold commas).
 struct ConfigField {
   enum class Kind { kInteger, kReal, kBool, kString, kList };
   std::string key;

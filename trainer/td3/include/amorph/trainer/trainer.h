@@ -187,6 +187,11 @@ class Trainer {
   std::vector<float> next_obs_, final_obs_, actions_;             // (max_limbs x S), (max_limbs)
 };
 
+// The configuration a checkpoint was written for (its envs, preset and every settable field), so
+// that a resume can start from it. kNoCheckpoint / kCorruptCheckpoint and *error on failure.
+TrainError read_checkpoint_config(const std::string& path, TrainConfig* config,
+                                  std::string* error);
+
 // The seed each stream of a run derives from its seed (splitmix64 of seed and a stream tag),
 // so that streams are independent and a run is defined by one number.
 uint64_t derive_seed(uint64_t seed, uint64_t stream);

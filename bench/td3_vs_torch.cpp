@@ -1,0 +1,141 @@
+// td3_vs_torch: the C++ half of bench/td3_vs_torch.py. Times full TD3 iterations of Td3Learner
+// (trainer/nn/include/amorph/nn/td3_update.h) on the paper networks: both critics every
+// iteration, the actor and the three targets every second one.
+//
+// Method: threads pinned (thread i to the i-th CPU of --cpus), --warmup untimed iterations, then
+// --pairs timed pairs of iterations (an even one with the actor step and an odd one without);
+// each sample is the pair's time / 2, so the median is a per-iteration average over the
+// actor/no-actor cycle. The batches cycle through 4 fixed random ones; the smoothing noise is
+// drawn inside the timed region, as the reference draws it.
+#include <time.h>
+
+#include <cstdio>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "amorph/nn/td3_update.h"
+#include "args.h"
+#include "json.h"
+#include "percentiles.h"
+
+namespace {
+
+using amorph::cli::ArgParser;
+using amorph::cli::Json;
+using amorph::cli::percentiles;
+using namespace amorph::nn;
+
+double clock_ms(clockid_t clock) {
+  timespec ts;
+  clock_gettime(clock, &ts);
+  return ts.tv_sec * 1e3 + ts.tv_nsec * 1e-6;
+}
+double now_ms() { return clock_ms(CLOCK_MONOTONIC); }
+// CPU time of every thread of the process: on a shared machine it shows the work done, where
+// the wall clock also shows the time the scheduler gave to others.
+double cpu_ms() { return clock_ms(CLOCK_PROCESS_CPUTIME_ID); }
+
+struct Batch {
+  std::vector<float> state, action, reward, not_done, next_state;
+};
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  ArgParser args("td3_vs_torch",
+                 "Time full TD3 iterations of the C++ trainer (paper networks); "
+                 "bench/td3_vs_torch.py runs this beside PyTorch.",
+                 "Output: median, p90, p99 and max milliseconds per iteration (each sample the\n"
+                 "mean of one even and one odd iteration); with --json one line with keys\n"
+                 "impl, threads, batch, limbs, pairs, median_ms, p90_ms, p99_ms, max_ms, mean_ms, cpu_ms\n"
+                 "(CPU time of all threads per iteration).");
+  args.option("--threads", "T", "threads (the batch is split across them)", "1");
+  args.option("--cpus", "C[,C...]", "CPUs to pin thread i to (the i-th, cycling); empty: no pinning",
+              "0,1");
+  args.option("--batch", "B", "samples per batch", "100");
+  args.option("--limbs", "L", "limbs per sample", "7");
+  args.option("--pairs", "P", "timed pairs of iterations", "50");
+  args.option("--warmup", "W", "untimed iterations first", "10");
+  args.option("--seed", "S", "network and data seed", "1");
+  args.flag("--json", "one JSON line");
+  if (!args.parse(argc, argv)) return args.exit_code();
+  const long long threads = args.integer("--threads"), batch = args.integer("--batch"),
+                  limbs = args.integer("--limbs"), pairs = args.integer("--pairs"),
+                  warmup = args.integer("--warmup"), seed = args.integer("--seed");
+  std::vector<long long> cpus_in;
+  if (!args.str("--cpus").empty()) cpus_in = args.integer_list("--cpus");
+  if (args.failed()) return 2;
+  if (threads < 1 || threads > 64) return args.usage_error("--threads must be in 1..64");
+  if (batch < threads || batch > 100000) return args.usage_error("--batch must be in threads..1e5");
+  if (limbs < 1 || limbs > 64) return args.usage_error("--limbs must be in 1..64");
+  if (pairs < 1 || warmup < 0) return args.usage_error("--pairs must be >= 1, --warmup >= 0");
+  const std::vector<int> cpus(cpus_in.begin(), cpus_in.end());
+  if (!cpus.empty() && !pin_current_thread(cpus[0]))
+    std::fprintf(stderr, "td3_vs_torch: warning: could not pin to CPU %d\n", cpus[0]);
+
+  const int B = static_cast<int>(batch), L = static_cast<int>(limbs), S = 19, N = B * L;
+  Td3Learner learner(paper_actor_config(S), Td3Config{}, static_cast<uint64_t>(seed), B, L,
+                     static_cast<int>(threads), cpus);
+  std::mt19937_64 rng(static_cast<uint64_t>(seed) + 1);
+  std::normal_distribution<float> g(0.0f, 1.0f);
+  std::vector<Batch> batches(4);
+  for (Batch& b : batches) {
+    for (auto [v, n] : {std::pair{&b.state, N * S}, std::pair{&b.next_state, N * S},
+                        std::pair{&b.action, N}, std::pair{&b.reward, B}}) {
+      v->resize(n);
+      for (float& x : *v) x = g(rng);
+    }
+    for (float& a : b.action) a = std::max(-1.0f, std::min(1.0f, 0.5f * a));
+    b.not_done.assign(B, 1.0f);
+  }
+  std::vector<float> noise(N);
+  const Td3Config& config = learner.config();
+  long long it = 0;
+  auto iteration = [&] {
+    const Batch& b = batches[it % batches.size()];
+    draw_smoothing_noise(noise.data(), N, config.policy_noise, config.noise_clip, rng);
+    learner.iteration(Td3Batch{b.state.data(), b.action.data(), b.reward.data(),
+                               b.not_done.data(), b.next_state.data(), noise.data(), B, L},
+                      it);
+    ++it;
+  };
+  for (long long i = 0; i < warmup + (warmup % 2); ++i) iteration();  // end on an even index
+  std::vector<double> per_iteration_ms;
+  const double cpu0 = cpu_ms();
+  for (long long p = 0; p < pairs; ++p) {
+    const double t0 = now_ms();
+    iteration();
+    iteration();
+    per_iteration_ms.push_back((now_ms() - t0) / 2);
+  }
+  const double cpu_per_iteration = (cpu_ms() - cpu0) / (2.0 * pairs);
+  const auto stats = percentiles(per_iteration_ms);
+  std::vector<double> sorted = per_iteration_ms;
+  std::sort(sorted.begin(), sorted.end());
+  const double p90 = sorted[std::min(sorted.size() - 1, sorted.size() * 9 / 10)];
+  if (args.set("--json")) {
+    Json j;
+    j.begin_object()
+        .field("impl", "amorph")
+        .field("threads", threads)
+        .field("batch", batch)
+        .field("limbs", limbs)
+        .field("pairs", pairs)
+        .field("median_ms", stats.p50)
+        .field("p90_ms", p90)
+        .field("p99_ms", stats.p99)
+        .field("max_ms", stats.max)
+        .field("mean_ms", stats.mean)
+        .field("cpu_ms", cpu_per_iteration)
+        .end_object();
+    std::printf("%s\n", j.str().c_str());
+  } else {
+    std::printf("amorph TD3 iteration, batch %d x %d limbs, %lld thread(s): median %.2f ms, "
+                "p90 %.2f, p99 %.2f, max %.2f; CPU %.2f ms per iteration (%lld pairs after %lld "
+                "warm-up)\n",
+                B, L, threads, stats.p50, p90, stats.p99, stats.max, cpu_per_iteration, pairs,
+                warmup);
+  }
+  return 0;
+}

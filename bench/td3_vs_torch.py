@@ -1,0 +1,152 @@
+#!/usr/bin/python3
+"""One full TD3 iteration of the paper networks: the C++ trainer beside PyTorch 1.13.
+
+Runs, for each thread count, the C++ program (bench/td3_vs_torch.cpp, built as
+<build>/bench/td3_vs_torch) and the same computation in PyTorch (bench/td3_vs_torch_model.py,
+which tests/trainer/torch_parity_test.cpp checks against the C++ iteration), and prints both
+medians and their ratio. Paper configuration: d_model 128, 3 post-norm layers, 2 heads, ff 256,
+final norm, condition decoder; batch 100 x 7 limbs; Adam lr 1e-4, clip 0.1, tau 0.046, actor and
+targets every second iteration.
+
+Method, the same on both sides: pinned to the first T CPUs, warm-up, then P timed pairs of
+iterations (one with the actor step, one without); a sample is the pair's time / 2; the CPU time
+of all threads per iteration is printed too (on a shared machine the wall clock also holds the
+time the scheduler gave to other work; CPU time counts spinning threads as busy). The batches
+cycle through 4 fixed random ones; the smoothing noise is drawn inside the timed region.
+PyTorch runs in its own process with torch.set_num_threads(T) and OPENBLAS_NUM_THREADS=T (set
+before torch loads), on Debian's torch linked to OpenBLAS (the script prints which BLAS library
+the process mapped). --repeats R alternates the two R times and reports the median of the
+medians, because the machine is shared.
+
+Run with /usr/bin/python3 (Debian's python3-torch):
+  /usr/bin/python3 bench/td3_vs_torch.py --build build-trainer
+"""
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import time
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+
+
+def torch_worker(args):
+    """Times the PyTorch iteration in this process; prints one JSON line."""
+    cpus = list(range(args.threads))
+    os.sched_setaffinity(0, cpus)
+    import torch
+    sys.path.insert(0, HERE)
+    from td3_vs_torch_model import PAPER, TD3
+    torch.set_num_threads(args.threads)
+    torch.manual_seed(args.seed)
+    B, L, S = args.batch, args.limbs, 19
+    td3 = TD3(state_features=S, model=PAPER)
+    batches = []
+    for _ in range(4):
+        batches.append(dict(state=torch.randn(B, L, S), next_state=torch.randn(B, L, S),
+                            action=(0.5 * torch.randn(B, L)).clamp(-1, 1),
+                            reward=torch.randn(B, 1), not_done=torch.ones(B, 1)))
+    it = 0
+
+    def iteration():
+        nonlocal it
+        b = batches[it % len(batches)]
+        noise = torch.empty(B, L).normal_(0, 0.2).clamp(-0.5, 0.5)
+        td3.iteration(b["state"], b["action"], b["reward"], b["not_done"], b["next_state"],
+                      noise, it)
+        it += 1
+
+    for _ in range(args.warmup + args.warmup % 2):
+        iteration()
+    samples = []
+    cpu0 = time.process_time()
+    for _ in range(args.pairs):
+        t0 = time.perf_counter()
+        iteration()
+        iteration()
+        samples.append((time.perf_counter() - t0) / 2 * 1e3)
+    blas = sorted({line.split()[-1] for line in open("/proc/self/maps")
+                   if "blas" in line.split()[-1]})
+    cpu_ms = (time.process_time() - cpu0) / (2 * args.pairs) * 1e3
+    samples.sort()
+    print(json.dumps(dict(impl="torch", threads=args.threads, median_ms=statistics.median(samples),
+                          p90_ms=samples[min(len(samples) - 1, len(samples) * 9 // 10)],
+                          max_ms=samples[-1], cpu_ms=cpu_ms,
+                          torch_threads=torch.get_num_threads(),
+                          torch_version=torch.__version__,
+                          blas=[os.path.realpath(p) for p in blas])))
+
+
+def run_json(cmd, env=None):
+    out = subprocess.run(cmd, check=True, capture_output=True, text=True, env=env).stdout
+    return json.loads(out.strip().splitlines()[-1])
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
+                                 formatter_class=argparse.RawDescriptionHelpFormatter,
+                                 epilog=__doc__.split("\n\n", 1)[1])
+    ap.add_argument("--build", default="build-trainer", help="build folder holding bench/td3_vs_torch")
+    ap.add_argument("--threads", default="1,2", help="thread counts, comma-separated")
+    ap.add_argument("--pairs", type=int, default=40, help="timed pairs of iterations")
+    ap.add_argument("--warmup", type=int, default=10, help="untimed iterations first")
+    ap.add_argument("--repeats", type=int, default=1, help="alternate C++ and PyTorch this often")
+    ap.add_argument("--batch", type=int, default=100)
+    ap.add_argument("--limbs", type=int, default=7)
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--json", action="store_true", help="one JSON line per thread count")
+    ap.add_argument("--torch-worker", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--threads-one", type=int, dest="threads_one", help=argparse.SUPPRESS)
+    args = ap.parse_args()
+    if args.torch_worker:
+        args.threads = args.threads_one
+        return torch_worker(args)
+
+    binary = os.path.join(args.build, "bench", "td3_vs_torch")
+    if not os.path.exists(binary):
+        sys.exit("td3_vs_torch.py: %s not found; build it: cmake --build %s --target td3_vs_torch"
+                 % (binary, args.build))
+    common = ["--pairs", str(args.pairs), "--warmup", str(args.warmup), "--batch",
+              str(args.batch), "--limbs", str(args.limbs), "--seed", str(args.seed)]
+    if not args.json:
+        print("TD3 iteration, paper networks, batch %d x %d limbs, %d pairs after %d warm-up, "
+              "%d repeat(s); ms per iteration (median; p90)" % (args.batch, args.limbs,
+                                                               args.pairs, args.warmup,
+                                                               args.repeats))
+    for threads in [int(t) for t in args.threads.split(",")]:
+        cpus = ",".join(str(c) for c in range(threads))
+        env = dict(os.environ, OPENBLAS_NUM_THREADS=str(threads), OMP_NUM_THREADS=str(threads),
+                   MKL_NUM_THREADS=str(threads))
+        ours, theirs = [], []
+        for _ in range(args.repeats):
+            ours.append(run_json([binary, "--threads", str(threads), "--cpus", cpus, "--json"]
+                                 + common))
+            theirs.append(run_json([sys.executable, os.path.abspath(__file__), "--torch-worker",
+                                    "--threads-one", str(threads)] + common, env=env))
+        a = statistics.median(r["median_ms"] for r in ours)
+        t = statistics.median(r["median_ms"] for r in theirs)
+        a90 = statistics.median(r["p90_ms"] for r in ours)
+        t90 = statistics.median(r["p90_ms"] for r in theirs)
+        acpu = statistics.median(r["cpu_ms"] for r in ours)
+        tcpu = statistics.median(r["cpu_ms"] for r in theirs)
+        if args.json:
+            print(json.dumps(dict(threads=threads, amorph_median_ms=a, amorph_p90_ms=a90,
+                                  torch_median_ms=t, torch_p90_ms=t90, speedup=t / a,
+                                  amorph_cpu_ms=acpu, torch_cpu_ms=tcpu,
+                                  torch_blas=theirs[0]["blas"],
+                                  torch_version=theirs[0]["torch_version"])))
+        else:
+            print("%d thread(s): amorph %8.2f ms (p90 %.2f)   torch %8.2f ms (p90 %.2f)   "
+                  "torch / amorph = %.2fx" % (threads, a, a90, t, t90, t / a))
+            print("             CPU time per iteration (all threads): amorph %.2f ms, torch %.2f ms"
+                  % (acpu, tcpu))
+            print("             torch %s, %d thread(s), BLAS: %s"
+                  % (theirs[0]["torch_version"], theirs[0]["torch_threads"],
+                     ", ".join(theirs[0]["blas"]) or "none mapped"))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,147 @@
+// `amorph train` and `amorph eval` end to end through the built binary: the files a run writes,
+// SIGINT ending in a clean checkpoint that --resume continues, the typed refusals (unknown env
+// or suite, --resume without a checkpoint or with another configuration), and eval's numbers.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "amorph/policy.h"
+#include "amorph/trainer/run.h"
+#include "support/run_command.h"
+#include "trainer/td3_fixtures.h"
+
+namespace amorph::trainer {
+namespace {
+
+using amorph::testing::run_command;
+
+const std::string kAmorph = AMORPH_BINARY;
+// A toy network and short episodes: a run of a few hundred steps takes seconds.
+const std::string kTiny =
+    " --config small --d-model 16 --layers 1 --ff-dim 16 --batch-size 8 --start-timesteps 25"
+    " --max-episode-steps 30 --threads 1 --quiet";
+
+std::string slurp(const std::string& path) {
+  std::ifstream in(path);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+TEST(Td3Cli, TrainWritesEveryOutputAndEvalReadsThePolicy) {
+  const std::string dir = testing::fresh_dir("cli");
+  auto r = run_command(kAmorph + " train --envs walker_2_main,hopper_3 --steps 200 --out " + dir +
+                       kTiny + " --seed 3 --checkpoint-every 100");
+  ASSERT_EQ(r.status, 0) << r.output;
+  EXPECT_NE(r.output.find("env steps/s"), std::string::npos) << r.output;
+  for (const std::string& f : {checkpoint_path(dir), policy_path(dir), metrics_path(dir),
+                               curve_path(dir), dir + "/config.json"})
+    EXPECT_TRUE(std::filesystem::exists(f)) << f;
+  const std::string config = slurp(dir + "/config.json");
+  EXPECT_NE(config.find("\"d_model\":16"), std::string::npos) << config;
+  EXPECT_NE(config.find("\"envs\":[\"hopper_3\",\"walker_2_main\"]"), std::string::npos);
+  EXPECT_NE(config.find("\"seed\":3"), std::string::npos);
+  const std::string csv = slurp(metrics_path(dir));
+  EXPECT_EQ(csv.rfind("round,total_steps,env,episode_return", 0), 0u);
+  EXPECT_NE(csv.find(",walker_2_main,"), std::string::npos);
+
+  // The policy file: the runtime loads it; its metadata says what it was trained on.
+  LoadResult p = Policy::load_file(policy_path(dir));
+  ASSERT_TRUE(p.ok()) << p.message;
+  EXPECT_EQ(p.policy->metadata().role, "actor");
+  EXPECT_EQ(p.policy->metadata().trained_on,
+            (std::vector<std::string>{"hopper_3", "walker_2_main"}));
+  EXPECT_GE(p.policy->metadata().training_steps, 200u);
+  EXPECT_EQ(p.policy->metadata().created_utc.size(), 20u);
+  EXPECT_EQ(p.policy->config().d_model, 16);
+
+  // Eval: deterministic, so two runs with one seed agree; JSON carries every episode.
+  const std::string eval = kAmorph + " eval --policy " + policy_path(dir) +
+                           " --envs walker_2_main,hopper_3 --episodes 3 --seed 5 --json"
+                           " --max-episode-steps 30";
+  auto e1 = run_command(eval), e2 = run_command(eval);
+  ASSERT_EQ(e1.status, 0) << e1.output;
+  EXPECT_EQ(e1.output, e2.output);
+  EXPECT_NE(e1.output.find("\"env\":\"walker_2_main\""), std::string::npos) << e1.output;
+  EXPECT_NE(e1.output.find("\"stderr_return\""), std::string::npos);
+  EXPECT_NE(e1.output.find("\"training_steps\""), std::string::npos);
+  // The table form and the random baseline.
+  auto table = run_command(kAmorph + " eval --random --suite walker++ --split test --episodes 2"
+                           " --max-episode-steps 30");
+  ASSERT_EQ(table.status, 0) << table.output;
+  EXPECT_NE(table.output.find("walker_3_main"), std::string::npos) << table.output;
+  EXPECT_NE(table.output.find("walker_6_main"), std::string::npos) << table.output;
+  std::filesystem::remove_all(dir);
+}
+
+TEST(Td3Cli, SigintWritesACleanCheckpointThatResumeContinues) {
+  const std::string dir = testing::fresh_dir("sigint");
+  // Far more steps than 4 seconds allow: the signal arrives mid-run.
+  auto r = run_command("timeout --preserve-status -s INT 4 " + kAmorph + " train --envs walker_2_main,hopper_3"
+                       " --steps 10000000 --out " + dir + kTiny);
+  ASSERT_EQ(r.status, 130) << r.output;
+  TrainConfig c;
+  std::string error;
+  ASSERT_EQ(read_checkpoint_config(checkpoint_path(dir), &c, &error), TrainError::kNone) << error;
+  TrainerResult t = Trainer::load(checkpoint_path(dir), c, 1);
+  ASSERT_TRUE(t.ok()) << t.message;
+  const int64_t steps = t.trainer->counters().total_steps;
+  // --resume alone takes the run's configuration from the checkpoint.
+  auto resumed = run_command(kAmorph + " train --resume --out " + dir + " --steps " +
+                             std::to_string(steps + 50) + " --quiet --threads 1");
+  ASSERT_EQ(resumed.status, 0) << resumed.output;
+  TrainerResult u = Trainer::load(checkpoint_path(dir), c, 1);
+  ASSERT_TRUE(u.ok()) << u.message;
+  EXPECT_GE(u.trainer->counters().total_steps, steps + 50);
+  std::filesystem::remove_all(dir);
+}
+
+TEST(Td3Cli, RefusesBadInputWithClearMessages) {
+  const std::string dir = testing::fresh_dir("clibad");
+  auto r = run_command(kAmorph + " train --envs walker_2_main,not_a_robot --steps 10 --out " +
+                       dir + kTiny);
+  EXPECT_EQ(r.status, 1) << r.output;
+  EXPECT_NE(r.output.find("not_a_robot"), std::string::npos) << r.output;
+  r = run_command(kAmorph + " train --suite nope++ --steps 10 --out " + dir + kTiny);
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_NE(r.output.find("walker++"), std::string::npos) << r.output;  // lists the suites
+  r = run_command(kAmorph + " train --resume --steps 10 --out " + dir + "/none" + kTiny);
+  EXPECT_EQ(r.status, 1) << r.output;
+  EXPECT_NE(r.output.find("--resume"), std::string::npos) << r.output;
+  r = run_command(kAmorph + " train --envs walker_2_main --steps 10 --out " + dir + kTiny +
+                  " --lr banana");
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_NE(r.output.find("lr"), std::string::npos) << r.output;
+  // A run, then a resume that changes a hyperparameter: refused, naming it; the run is intact.
+  r = run_command(kAmorph + " train --envs walker_2_main --steps 40 --out " + dir + kTiny);
+  ASSERT_EQ(r.status, 0) << r.output;
+  const std::string before = slurp(checkpoint_path(dir));
+  r = run_command(kAmorph + " train --resume --steps 80 --out " + dir + kTiny + " --tau 0.005");
+  EXPECT_EQ(r.status, 1) << r.output;
+  EXPECT_NE(r.output.find("tau: "), std::string::npos) << r.output;
+  EXPECT_EQ(slurp(checkpoint_path(dir)), before);
+  // A corrupted checkpoint: refused as such.
+  {
+    std::string bytes = before;
+    bytes[bytes.size() / 2] ^= 1;
+    std::ofstream(checkpoint_path(dir), std::ios::binary | std::ios::trunc) << bytes;
+  }
+  r = run_command(kAmorph + " train --resume --steps 80 --out " + dir + kTiny);
+  EXPECT_EQ(r.status, 1) << r.output;
+  EXPECT_NE(r.output.find("corrupted"), std::string::npos) << r.output;
+  // eval: a missing policy file, a suite without a test list, mismatched token layouts.
+  r = run_command(kAmorph + " eval --policy " + dir + "/missing.amorph --envs walker_2_main");
+  EXPECT_EQ(r.status, 1) << r.output;
+  r = run_command(kAmorph + " eval --random --suite hopper++ --split test");
+  EXPECT_EQ(r.status, 1) << r.output;
+  EXPECT_NE(r.output.find("no test"), std::string::npos) << r.output;
+  r = run_command(kAmorph + " eval --policy " + policy_path(dir) + " --envs nervenet_hopper");
+  EXPECT_EQ(r.status, 1) << r.output;
+  EXPECT_NE(r.output.find("21"), std::string::npos) << r.output;
+  std::filesystem::remove_all(dir);
+}
+
+}  // namespace
+}  // namespace amorph::trainer
