@@ -9,8 +9,9 @@
 #                          [--robots "1 4 16 32"] [--kernels auto|reference|avx2|avx512]
 #                          [--rt-priority P] [--no-pin]
 #
-# --rt-priority P runs both processes SCHED_FIFO at priority P (root): what a robot would do, and
-# the way to keep other load on a shared machine from stealing the deadlines.
+# --rt-priority P runs both processes SCHED_FIFO at priority P (their --rt-priority; chrt for
+# lcm_pingpong; root): what a robot would do, and the way to keep other load on a shared machine
+# from stealing the deadlines.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 build=build-lcm seconds=10 rate=500 policy="" robots="1 4 16 32" kernels=auto rt=0 pin=1
@@ -53,8 +54,8 @@ serve_pin=() sim_pin=() echo_pin=() ping_pin=()
 if [[ $pin == 1 ]]; then
   serve_pin=(--cpu 1) sim_pin=(--cpu 0) echo_pin=(--cpu 1) ping_pin=(--cpu 0)
 fi
-rt_cmd=()
-[[ $rt == 0 ]] || rt_cmd=(chrt -f "$rt")
+rt_cmd=() rt_opt=()
+[[ $rt == 0 ]] || rt_cmd=(chrt -f "$rt") rt_opt=(--rt-priority "$rt")
 bodies=(walker_7_main humanoid_2d_9_full cheetah_4_front hopper_3 walker_4_flipped cheetah_7_full
         humanoid_2d_7_left_leg hopper_5)
 tmp=$BENCH_TMP
@@ -67,17 +68,17 @@ echo -n "transport (lcm_pingpong, 580 B at $rate Hz): "
 "${rt_cmd[@]}" "$pingpong" --url "$url" --rate "$rate" --count $((${rate%.*} * 4)) "${ping_pin[@]}"
 kill $echo_pid; wait $echo_pid 2>/dev/null || true
 
-printf '%-7s %-6s %9s %9s %9s %9s %9s %10s %9s %9s %7s\n' robots limbs rtt_p50 rtt_p99 rtt_p999 \
-  rtt_max misses miss_rate act_p50 act_p99 batch
+printf '%-7s %-6s %8s %9s %9s %9s %9s %8s %10s %9s %9s %7s\n' robots limbs steps/s rtt_p50 \
+  rtt_p99 rtt_p999 rtt_max misses miss_rate act_p50 act_p99 batch
 for n in $robots; do
   envs=()
   for ((i = 0; i < n; ++i)); do envs+=("${bodies[i % ${#bodies[@]}]}"); done
   list=$(IFS=,; echo "${envs[*]}")
-  "${rt_cmd[@]}" "$amorph" serve --policy "$policy" --lcm-url "$url" --stats-seconds 0 \
-    "${serve_pin[@]}" 2>"$tmp/serve.err" & serve_pid=$!
+  "$amorph" serve --policy "$policy" --lcm-url "$url" --stats-seconds 0 \
+    "${serve_pin[@]}" "${rt_opt[@]}" 2>"$tmp/serve.err" & serve_pid=$!
   for _ in $(seq 100); do grep -q "for up to" "$tmp/serve.err" && break; sleep 0.05; done
-  "${rt_cmd[@]}" "$amorph" sim --envs "$list" --rate "$rate" --seconds "$seconds" --lcm-url "$url" \
-    --json "${sim_pin[@]}" >"$tmp/sim.json"
+  "$amorph" sim --envs "$list" --rate "$rate" --seconds "$seconds" --lcm-url "$url" \
+    --json "${sim_pin[@]}" "${rt_opt[@]}" >"$tmp/sim.json"
   kill -TERM $serve_pid; wait $serve_pid || true
   /usr/bin/python3 - "$tmp/sim.json" "$tmp/serve.err" "$n" <<'PY'
 import json, re, sys
@@ -88,11 +89,13 @@ batch = re.search(r"batch mean ([0-9.]+)", final)
 a = sim["all"]
 limbs = sum(r["limbs"] for r in sim["robots"])
 f = lambda v: "-" if v is None else "%.0f" % v
-print("%-7s %-6d %9s %9s %9s %9s %9d %9.3f%% %9s %9s %7s" % (
-    sys.argv[3], limbs, f(a["rtt_p50_us"]), f(a["rtt_p99_us"]), f(a["rtt_p999_us"]),
+print("%-7s %-6d %8.0f %9s %9s %9s %9s %8d %9.3f%% %9s %9s %7s" % (
+    sys.argv[3], limbs, sim["control_steps"] / sim["wall_s"], f(a["rtt_p50_us"]),
+    f(a["rtt_p99_us"]), f(a["rtt_p999_us"]),
     f(a["rtt_max_us"]), a["deadline_misses"], 100.0 * a["miss_rate"], act.group(1), act.group(2),
     batch.group(1)))
 if sim["overruns"]:
-    print("        (sim overran its 1/rate slot %d times)" % sim["overruns"])
+    print("        (stepping the robots overran the 1/rate slot in %d of %d steps)" % (
+        sim["overruns"], sim["control_steps"]))
 PY
 done

@@ -80,6 +80,8 @@ int run_serve(int argc, char** argv) {
   args.option("--reclaim-ms", "MS", "a robot silent this long gives up its slot", "2000");
   args.option("--cpu", "C", "pin the inference thread to CPU C (-1: do not pin)", "-1");
   args.option("--receive-cpu", "C", "pin the receive thread to CPU C (-1: do not pin)", "-1");
+  args.option("--rt-priority", "P", "run every thread SCHED_FIFO at P (1..99, root; 0: do not)",
+              "0");
   if (!args.parse(argc, argv)) return args.exit_code();
   const long long max_limbs = args.integer("--max-limbs");
   const long long max_robots = args.integer("--max-robots");
@@ -87,12 +89,14 @@ int run_serve(int argc, char** argv) {
   const long long reclaim_ms = args.integer("--reclaim-ms");
   const long long cpu = args.integer("--cpu");
   const long long receive_cpu = args.integer("--receive-cpu");
+  const long long rt_priority = args.integer("--rt-priority");
   if (args.failed()) return 2;
   if (max_limbs < 1 || max_limbs > 4096) return args.usage_error("--max-limbs must be in 1..4096");
   if (max_robots < 1 || max_robots > 4096)
     return args.usage_error("--max-robots must be in 1..4096");
   if (!(stats_s >= 0)) return args.usage_error("--stats-seconds must be >= 0");
   if (reclaim_ms < 0) return args.usage_error("--reclaim-ms must be >= 0");
+  if (rt_priority < 0 || rt_priority > 99) return args.usage_error("--rt-priority must be in 0..99");
 
   LoadResult loaded = Policy::load_file(args.str("--policy"));
   if (!loaded.ok()) {
@@ -107,6 +111,14 @@ int run_serve(int argc, char** argv) {
   sigaddset(&stop_signals, SIGINT);
   sigaddset(&stop_signals, SIGTERM);
   pthread_sigmask(SIG_BLOCK, &stop_signals, nullptr);
+  // Likewise the scheduling policy: set before LCM and the node's threads exist, inherited by all.
+  if (rt_priority > 0) {
+    const std::string error = node::set_realtime_priority(static_cast<int>(rt_priority));
+    if (!error.empty()) {
+      std::fprintf(stderr, "amorph serve: %s\n", error.c_str());
+      return 1;
+    }
+  }
 
   node::NodeOptions o;
   o.lcm_url = args.str("--lcm-url");

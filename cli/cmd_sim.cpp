@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <string>
 
+#include "amorph/node/policy_node.h"
 #include "amorph/sim/bridge.h"
 #include "args.h"
 #include "commands.h"
@@ -52,6 +53,7 @@ int run_sim(int argc, char** argv) {
   args.option("--robot-id-base", "ID", "robot id of the first robot", "0");
   args.option("--announce-seconds", "S", "seconds between morphology announcements", "1");
   args.option("--cpu", "C", "pin the loop to CPU C (-1: do not pin)", "-1");
+  args.option("--rt-priority", "P", "run SCHED_FIFO at P (1..99, root; 0: do not)", "0");
   args.flag("--lockstep", "wait for every answer instead of the wall clock");
   args.flag("--json", "the summary as one JSON object on stdout");
   if (!args.parse(argc, argv)) return args.exit_code();
@@ -66,13 +68,22 @@ int run_sim(int argc, char** argv) {
   o.announce_period_s = args.number("--announce-seconds");
   o.cpu = static_cast<int>(args.integer("--cpu"));
   o.lockstep = args.set("--lockstep");
+  const long long rt_priority = args.integer("--rt-priority");
   if (args.failed()) return 2;
+  if (rt_priority < 0 || rt_priority > 99) return args.usage_error("--rt-priority must be in 0..99");
   if (o.envs.empty()) return args.usage_error("--envs needs at least one morphology");
   if (!(o.rate_hz > 0 && o.rate_hz <= 100000)) return args.usage_error("--rate must be in (0, 1e5]");
   if (!(o.seconds >= 0 && o.seconds <= 1e6)) return args.usage_error("--seconds must be in [0, 1e6]");
   if (!(o.policy_timeout_ms >= 0)) return args.usage_error("--policy-timeout-ms must be >= 0");
   if (!(o.announce_period_s > 0)) return args.usage_error("--announce-seconds must be > 0");
 
+  if (rt_priority > 0) {  // before LCM starts its receive thread, which inherits it
+    const std::string error = node::set_realtime_priority(static_cast<int>(rt_priority));
+    if (!error.empty()) {
+      std::fprintf(stderr, "amorph sim: %s\n", error.c_str());
+      return 1;
+    }
+  }
   sim::BridgeResult created = sim::SimBridge::create(o);
   if (!created.ok()) {
     std::fprintf(stderr, "amorph sim: %s\n", created.error.c_str());

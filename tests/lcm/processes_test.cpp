@@ -162,12 +162,14 @@ TEST_F(Processes, RefusesABadPolicyFileAndAnUnusableUrl) {
     EXPECT_EQ(p.wait(5000ms), 1);
     EXPECT_NE(p.err().find("LCM did not start"), std::string::npos) << p.err();
   }
-  {
+  for (const char* bad : {"--max-limbs=0", "--max-robots=0", "--rt-priority=100"}) {
+    const std::string arg = bad;
+    const size_t eq = arg.find('=');
     ChildProcess p;
-    ASSERT_TRUE(p.start({kAmorph, "serve", "--policy", dir_ + "/actor.amorph", "--max-limbs",
-                         "0"},
+    ASSERT_TRUE(p.start({kAmorph, "serve", "--policy", dir_ + "/actor.amorph", arg.substr(0, eq),
+                         arg.substr(eq + 1)},
                         dir_ + "/o", dir_ + "/e"));
-    EXPECT_EQ(p.wait(5000ms), 2);
+    EXPECT_EQ(p.wait(5000ms), 2) << bad;
   }
 }
 
@@ -308,10 +310,10 @@ TEST_F(Processes, SimRefusesBadArgumentsAndStopsEarlyOnSigint) {
     EXPECT_EQ(sim.wait(10000ms), 1);
     EXPECT_NE(sim.err().find("no_such_body"), std::string::npos) << sim.err();
   }
-  {
+  for (const char* rate_or_prio : {"--rate", "--rt-priority"}) {
     ChildProcess sim;
-    start_sim(sim, {"--envs", "hopper_3", "--rate", "0"});
-    EXPECT_EQ(sim.wait(10000ms), 2);
+    start_sim(sim, {"--envs", "hopper_3", rate_or_prio, std::string(rate_or_prio) == "--rate" ? "0" : "-1"});
+    EXPECT_EQ(sim.wait(10000ms), 2) << rate_or_prio;
   }
   {
     ChildProcess sim;

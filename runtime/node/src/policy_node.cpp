@@ -4,6 +4,8 @@
 #include <sched.h>
 #include <time.h>
 
+#include <cstring>
+
 #include <lcm/lcm-cpp.hpp>
 
 namespace amorph::node {
@@ -19,6 +21,16 @@ bool pin_this_thread(int cpu) noexcept {
   CPU_ZERO(&set);
   CPU_SET(cpu, &set);
   return pthread_setaffinity_np(pthread_self(), sizeof set, &set) == 0;
+}
+
+std::string set_realtime_priority(int priority) {
+  sched_param sp{};
+  sp.sched_priority = priority;
+  const int rc = pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp);
+  if (rc != 0)
+    return "SCHED_FIFO priority " + std::to_string(priority) + ": " + std::strerror(rc) +
+           " (needs root or CAP_SYS_NICE)";
+  return "";
 }
 
 NodeResult PolicyNode::create(std::shared_ptr<const Policy> policy, const NodeOptions& options,

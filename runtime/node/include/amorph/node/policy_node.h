@@ -116,5 +116,9 @@ class PolicyNode {
 int64_t monotonic_ns() noexcept;
 // Pins the calling thread to one CPU; false when the CPU is not available.
 bool pin_this_thread(int cpu) noexcept;
+// Makes the calling thread SCHED_FIFO at `priority` (1..99; needs root or CAP_SYS_NICE). Threads
+// it creates afterwards inherit the policy (LCM's internal receive thread included), so call it
+// before creating the LCM instance and the node. Returns "" or what failed.
+std::string set_realtime_priority(int priority);
 
 }  // namespace amorph::node
