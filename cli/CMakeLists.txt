@@ -42,3 +42,10 @@ if(TARGET amorph_bridge)
   target_link_libraries(amorph PRIVATE amorph_bridge)
   target_compile_definitions(amorph PRIVATE AMORPH_HAVE_BRIDGE=1)
 endif()
+
+# trainer/td3: amorph train, amorph eval.
+if(TARGET amorph_trainer)
+  target_sources(amorph PRIVATE cmd_train.cpp cmd_eval.cpp)
+  target_link_libraries(amorph PRIVATE amorph_trainer)
+  target_compile_definitions(amorph PRIVATE AMORPH_HAVE_TRAINER=1)
+endif()

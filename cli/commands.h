@@ -28,5 +28,9 @@ int run_xml(int argc, char** argv);
 int run_rollout(int argc, char** argv);
 int run_render(int argc, char** argv);
 #endif
+#ifdef AMORPH_HAVE_TRAINER
+int run_train(int argc, char** argv);  // cmd_train.cpp: TD3 over many morphologies
+int run_eval(int argc, char** argv);   // cmd_eval.cpp: the deterministic policy on episodes
+#endif
 
 }  // namespace amorph::cli

@@ -30,6 +30,11 @@ const Command kCommands[] = {
      run_rollout},
     {"render", "draw a rollout as an SVG filmstrip (side view) to see the gait", run_render},
 #endif
+#ifdef AMORPH_HAVE_TRAINER
+    {"train", "train one policy on many morphologies with TD3 (AMORPHEUS)", run_train},
+    {"eval", "a policy's mean return and standard error per morphology (deterministic)",
+     run_eval},
+#endif
 };
 
 void print_usage(FILE* out) {

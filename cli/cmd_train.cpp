@@ -1,0 +1,252 @@
+// amorph train (--suite NAME | --envs A,B,...) --steps N --out DIR [--config paper|small]
+// [--seed S] [--threads T] [--resume] [--<field> VALUE ...]: TD3 over many morphologies
+// (trainer/td3, docs/training.md).
+#include <signal.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <cstdio>
+#include <cstring>
+#include <sstream>
+#include <thread>
+
+#include "amorph/sim/morphology.h"
+#include "amorph/trainer/run.h"
+#include "args.h"
+#include "commands.h"
+#include "json.h"
+#include "version.h"
+
+namespace amorph::cli {
+namespace {
+
+std::atomic<int> g_stop{0};
+
+// First SIGINT/SIGTERM: stop at the next safe point with a checkpoint. The handler then restores
+// the default action, so a second one ends the process at once.
+void on_signal(int sig) {
+  g_stop.store(sig);
+  const char msg[] =
+      "\namorph train: stopping at the next safe point and writing a checkpoint "
+      "(signal again to abort without one)\n";
+  [[maybe_unused]] const ssize_t n = ::write(STDERR_FILENO, msg, sizeof msg - 1);
+  ::signal(sig, SIG_DFL);
+}
+
+std::string dashed(const std::string& key) {
+  std::string s = "--" + key;
+  for (char& c : s)
+    if (c == '_') c = '-';
+  return s;
+}
+
+// --envs: ';' separates names when present (one-line variants hold commas), else ','.
+std::vector<std::string> split_envs(const std::string& s) {
+  const char sep = s.find(';') != std::string::npos ? ';' : ',';
+  std::vector<std::string> out;
+  std::stringstream ss(s);
+  for (std::string item; std::getline(ss, item, sep);)
+    if (!item.empty()) out.push_back(item);
+  return out;
+}
+
+std::string join(const std::vector<std::string>& v, const char* sep = ", ") {
+  std::string s;
+  for (size_t i = 0; i < v.size(); ++i) s += (i ? sep : "") + v[i];
+  return s;
+}
+
+void field_json(Json& j, const trainer::ConfigField& f) {
+  using Kind = trainer::ConfigField::Kind;
+  j.key(f.key);
+  switch (f.kind) {
+    case Kind::kInteger: j.value(std::stoll(f.value)); break;
+    case Kind::kReal: j.value(std::stod(f.value)); break;
+    case Kind::kBool: j.value(f.value == "true"); break;
+    case Kind::kString: j.value(f.value); break;
+    case Kind::kList: {
+      j.begin_array();
+      std::stringstream ss(f.value);
+      for (std::string item; std::getline(ss, item, ';');) j.value(item);
+      j.end_array();
+      break;
+    }
+  }
+}
+
+}  // namespace
+
+int run_train(int argc, char** argv) {
+  ArgParser args(
+      "amorph train",
+      "Train one transformer policy on many morphologies at once with TD3 (AMORPHEUS):\n"
+      "one replay buffer per morphology, lockstep collection rounds, sequential\n"
+      "per-morphology updates. Writes DIR/checkpoint.ckpt, DIR/policy.amorph (the actor for\n"
+      "the runtime), DIR/metrics.csv, DIR/learning_curve.svg and DIR/config.json.",
+      "Every hyperparameter is a --<name> VALUE option below (booleans: 1/0); defaults are the\n"
+      "chosen --config's, which are the paper's for --config paper. A run stops at the end of\n"
+      "the round whose total reaches --steps; Ctrl-C (SIGINT/SIGTERM) or --max-minutes stops it\n"
+      "at the next safe point with a clean checkpoint (exit status 130 after a signal).\n"
+      "--resume continues DIR's run from its checkpoint, with its configuration (options given\n"
+      "must agree with it); N steps straight and N/2 + --resume to N give the same weights bit\n"
+      "for bit with the same --threads. docs/training.md explains every option.");
+  args.option("--suite", "NAME", "train on a suite's training morphologies (amorph morphologies)");
+  args.option("--envs", "A,B,...", "train on these morphologies (';' apart if names hold commas)");
+  args.option("--steps", "N", "total env steps to reach (the reference's max_timesteps)", "", true);
+  args.option("--out", "DIR", "output directory", "", true);
+  args.option("--config", "paper|small", "network and learning-rate preset", "paper");
+  args.option("--threads", "T", "learner threads (the batch is split over them)", "2");
+  args.flag("--resume", "continue the run in DIR from its checkpoint");
+  args.option("--checkpoint-every", "K", "steps between checkpoints (0: only at exit)", "50000");
+  args.option("--eval-every", "K", "deterministic evaluation every K steps (0: never)", "0");
+  args.option("--eval-episodes", "E", "episodes per env and evaluation", "5");
+  args.option("--max-minutes", "M", "stop after M minutes of wall time (0: no limit)", "0");
+  args.option("--progress-seconds", "S", "progress line interval inside long update phases",
+              "30");
+  args.flag("--quiet", "no progress lines");
+  const std::vector<trainer::ConfigField> fields = config_fields(trainer::paper_config());
+  for (const trainer::ConfigField& f : fields) {
+    if (!f.settable) continue;
+    const bool is_bool = f.kind == trainer::ConfigField::Kind::kBool;
+    args.option(dashed(f.key), is_bool ? "0|1" : "V", f.help + " (paper: " + f.value + ")");
+  }
+  if (!args.parse(argc, argv)) return args.exit_code();
+  const long long steps = args.integer("--steps");
+  const long long threads = args.integer("--threads");
+  const long long checkpoint_every = args.integer("--checkpoint-every");
+  const long long eval_every = args.integer("--eval-every");
+  const long long eval_episodes = args.integer("--eval-episodes");
+  const double max_minutes = args.number("--max-minutes");
+  const double progress_seconds = args.number("--progress-seconds");
+  if (args.failed()) return 2;
+  if (steps < 1) return args.usage_error("--steps must be >= 1");
+  if (threads < 1 || threads > 256) return args.usage_error("--threads must be in 1..256");
+  if (checkpoint_every < 0 || eval_every < 0 || eval_episodes < 1 || max_minutes < 0)
+    return args.usage_error("--checkpoint-every, --eval-every, --max-minutes must be >= 0 and "
+                            "--eval-episodes >= 1");
+  if (args.has("--suite") && args.has("--envs"))
+    return args.usage_error("give one of --suite and --envs, not both");
+  const bool resume = args.set("--resume");
+  const std::string out = args.str("--out");
+
+  // The starting configuration: a resumed run's own (options given may only repeat it), else
+  // the preset. With --config on a resume the preset is compared instead, so that a different
+  // preset is reported field by field.
+  trainer::TrainConfig config, stored;
+  std::string error;
+  if (resume) {
+    const trainer::TrainError e =
+        trainer::read_checkpoint_config(trainer::checkpoint_path(out), &stored, &error);
+    if (e != trainer::TrainError::kNone) {
+      std::fprintf(stderr, "amorph train: --resume: %s\n", error.c_str());
+      return 1;
+    }
+  }
+  if (resume && !args.has("--config")) {
+    config = stored;
+  } else {
+    std::optional<trainer::TrainConfig> preset = trainer::preset_config(args.str("--config"));
+    if (!preset)
+      return args.usage_error("--config '" + args.str("--config") + "' is not one of " +
+                              join(trainer::preset_names()));
+    config = *preset;
+    if (resume) config.envs = stored.envs;
+  }
+  if (args.has("--suite")) {
+    std::optional<std::vector<std::string>> names =
+        sim::suite_morphologies(args.str("--suite"), sim::Split::kTrain);
+    if (!names)
+      return args.usage_error("unknown suite '" + args.str("--suite") + "'; suites: " +
+                              join(sim::suite_names()));
+    config.envs = *names;
+  } else if (args.has("--envs")) {
+    config.envs = split_envs(args.str("--envs"));
+  } else if (!resume) {
+    return args.usage_error("give --suite NAME or --envs A,B,...");
+  }
+  if (config.envs.empty()) return args.usage_error("no training envs");
+  for (const trainer::ConfigField& f : fields) {
+    if (!f.settable || !args.has(dashed(f.key))) continue;
+    if (std::string why = trainer::set_field(config, f.key, args.str(dashed(f.key)));
+        !why.empty())
+      return args.usage_error(dashed(f.key) + ": " + why);
+  }
+
+  trainer::RunOptions opt;
+  opt.out_dir = out;
+  opt.steps = steps;
+  opt.threads = static_cast<int>(threads);
+  opt.resume = resume;
+  opt.checkpoint_every = checkpoint_every;
+  opt.eval_every = eval_every;
+  opt.eval_episodes = static_cast<int>(eval_episodes);
+  opt.max_minutes = max_minutes;
+  opt.progress_seconds = progress_seconds;
+  opt.program_version = std::string("amorph ") + kVersion;
+  opt.stop = &g_stop;
+  if (!args.set("--quiet"))
+    opt.progress = [](const std::string& line) { std::fprintf(stderr, "%s\n", line.c_str()); };
+  opt.on_start = [&](const trainer::Trainer& t, std::string* why) {
+    Json j;
+    j.begin_object();
+    j.key("config").begin_object();
+    for (const trainer::ConfigField& f : config_fields(t.config())) field_json(j, f);
+    j.end_object();
+    j.key("derived").begin_object();
+    j.field("num_envs", t.num_envs());
+    j.field("max_limbs", t.max_limbs());
+    j.field("replay_capacity_per_env", static_cast<long long>(t.buffer(0).capacity()));
+    j.field("random_phase_steps",
+            static_cast<long long>(t.config().start_timesteps * t.num_envs()));
+    j.field("actor_parameters", static_cast<long long>(t.networks().actor_model.parameter_count));
+    j.field("critic_parameters_each",
+            static_cast<long long>(t.networks().critic_model.parameter_count));
+    j.key("limbs").begin_object();
+    for (int i = 0; i < t.num_envs(); ++i) j.field(t.env_names()[i], t.env(i).limbs());
+    j.end_object();
+    j.end_object();
+    j.key("run").begin_object();
+    j.field("steps", steps);
+    j.field("threads", threads);
+    j.field("resume", resume);
+    j.field("checkpoint_every", checkpoint_every);
+    j.field("eval_every", eval_every);
+    j.field("eval_episodes", eval_episodes);
+    j.field("max_minutes", max_minutes);
+    j.field("started_utc", trainer::utc_now());
+    j.field("program_version", opt.program_version);
+    j.end_object();
+    j.end_object();
+    return trainer::write_file_atomic(out + "/config.json", j.str() + "\n", why);
+  };
+
+  struct sigaction sa {};
+  sa.sa_handler = on_signal;
+  sigemptyset(&sa.sa_mask);
+  sigaction(SIGINT, &sa, nullptr);
+  sigaction(SIGTERM, &sa, nullptr);
+  const trainer::RunResult r = trainer::run_training(config, opt);
+  signal(SIGINT, SIG_DFL);
+  signal(SIGTERM, SIG_DFL);
+  if (r.end == trainer::RunEnd::kFailed) {
+    std::fprintf(stderr, "amorph train: %s\n", r.message.c_str());
+    return 1;
+  }
+  if (r.end == trainer::RunEnd::kDiverged) {
+    std::fprintf(stderr, "amorph train: %s\n", r.message.c_str());
+    return 1;
+  }
+  std::fprintf(stderr,
+               "amorph train: %s at step %lld (%lld rounds, %lld updates); this run: %lld steps "
+               "and %lld updates in %.1f s (%.1f env steps/s, %.1f updates/s)\n",
+               to_string(r.end), static_cast<long long>(r.counters.total_steps),
+               static_cast<long long>(r.counters.rounds),
+               static_cast<long long>(r.counters.updates),
+               static_cast<long long>(r.steps_this_run),
+               static_cast<long long>(r.updates_this_run), r.seconds,
+               r.steps_this_run / std::max(r.seconds, 1e-9),
+               r.updates_this_run / std::max(r.seconds, 1e-9));
+  return r.end == trainer::RunEnd::kInterrupted ? 130 : 0;
+}
+
+}  // namespace amorph::cli
