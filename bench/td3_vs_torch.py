@@ -13,9 +13,10 @@ iterations (one with the actor step, one without); a sample is the pair's time /
 of all threads per iteration is printed too (on a shared machine the wall clock also holds the
 time the scheduler gave to other work; CPU time counts spinning threads as busy). The batches
 cycle through 4 fixed random ones; the smoothing noise is drawn inside the timed region.
-PyTorch runs in its own process with torch.set_num_threads(T) and OPENBLAS_NUM_THREADS=T (set
-before torch loads), on Debian's torch linked to OpenBLAS (the script prints which BLAS library
-the process mapped). --repeats R alternates the two R times and reports the median of the
+PyTorch runs in its own process, on Debian's torch linked to OpenBLAS (the script prints which
+BLAS library the process mapped), with torch.set_num_threads and OPENBLAS_NUM_THREADS set before
+torch loads. For T > 1 it is timed four ways (intra-op T and OpenBLAS T; T and 1; 1 and T; T and T
+with OMP_WAIT_POLICY=PASSIVE) and the fastest is compared. --repeats R alternates the two R times and reports the median of the
 medians, because the machine is shared.
 
 Run with /usr/bin/python3 (Debian's python3-torch):
@@ -39,7 +40,7 @@ def torch_worker(args):
     import torch
     sys.path.insert(0, HERE)
     from td3_vs_torch_model import PAPER, TD3
-    torch.set_num_threads(args.threads)
+    torch.set_num_threads(args.torch_threads)
     torch.manual_seed(args.seed)
     B, L, S = args.batch, args.limbs, 19
     td3 = TD3(state_features=S, model=PAPER)
@@ -99,6 +100,7 @@ def main():
     ap.add_argument("--json", action="store_true", help="one JSON line per thread count")
     ap.add_argument("--torch-worker", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--threads-one", type=int, dest="threads_one", help=argparse.SUPPRESS)
+    ap.add_argument("--torch-threads", type=int, dest="torch_threads", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.torch_worker:
         args.threads = args.threads_one
@@ -117,24 +119,48 @@ def main():
                                                                args.repeats))
     for threads in [int(t) for t in args.threads.split(",")]:
         cpus = ",".join(str(c) for c in range(threads))
-        env = dict(os.environ, OPENBLAS_NUM_THREADS=str(threads), OMP_NUM_THREADS=str(threads),
-                   MKL_NUM_THREADS=str(threads))
-        ours, theirs = [], []
+        # PyTorch's threads: its intra-op pool (OpenMP) and OpenBLAS's own pool. With several
+        # threads there is more than one way to give it T of them; every way is timed and the
+        # fastest is the one compared (so the ratio does not profit from a bad torch setting).
+        configs = [(threads, threads, False)]
+        if threads > 1:
+            configs += [(threads, 1, False), (1, threads, False), (threads, threads, True)]
+        ours, theirs = [], {c: [] for c in configs}
         for _ in range(args.repeats):
             ours.append(run_json([binary, "--threads", str(threads), "--cpus", cpus, "--json"]
                                  + common))
-            theirs.append(run_json([sys.executable, os.path.abspath(__file__), "--torch-worker",
-                                    "--threads-one", str(threads)] + common, env=env))
+            for torch_threads, blas_threads, passive in configs:
+                env = dict(os.environ, OPENBLAS_NUM_THREADS=str(blas_threads),
+                           OMP_NUM_THREADS=str(torch_threads), MKL_NUM_THREADS=str(torch_threads))
+                if passive:
+                    env["OMP_WAIT_POLICY"] = "PASSIVE"
+                theirs[(torch_threads, blas_threads, passive)].append(run_json(
+                    [sys.executable, os.path.abspath(__file__), "--torch-worker", "--threads-one",
+                     str(threads), "--torch-threads", str(torch_threads)] + common, env=env))
         a = statistics.median(r["median_ms"] for r in ours)
-        t = statistics.median(r["median_ms"] for r in theirs)
         a90 = statistics.median(r["p90_ms"] for r in ours)
-        t90 = statistics.median(r["p90_ms"] for r in theirs)
         acpu = statistics.median(r["cpu_ms"] for r in ours)
-        tcpu = statistics.median(r["cpu_ms"] for r in theirs)
+        torch_lines = []
+        best = None
+        for c, runs in theirs.items():
+            med = statistics.median(r["median_ms"] for r in runs)
+            torch_lines.append("torch intra-op %d, OpenBLAS %d%s: %.2f ms (p90 %.2f, CPU %.2f)"
+                               % (c[0], c[1], ", OMP_WAIT_POLICY=PASSIVE" if c[2] else "", med,
+                                  statistics.median(r["p90_ms"] for r in runs),
+                                  statistics.median(r["cpu_ms"] for r in runs)))
+            if best is None or med < best[0]:
+                best = (med, c, runs)
+        t, best_config, best_runs = best
+        t90 = statistics.median(r["p90_ms"] for r in best_runs)
+        tcpu = statistics.median(r["cpu_ms"] for r in best_runs)
+        theirs = best_runs
         if args.json:
             print(json.dumps(dict(threads=threads, amorph_median_ms=a, amorph_p90_ms=a90,
                                   torch_median_ms=t, torch_p90_ms=t90, speedup=t / a,
                                   amorph_cpu_ms=acpu, torch_cpu_ms=tcpu,
+                                  torch_intra_op_threads=best_config[0],
+                                  torch_openblas_threads=best_config[1],
+                                  torch_omp_passive=best_config[2],
                                   torch_blas=theirs[0]["blas"],
                                   torch_version=theirs[0]["torch_version"])))
         else:
@@ -142,6 +168,9 @@ def main():
                   "torch / amorph = %.2fx" % (threads, a, a90, t, t90, t / a))
             print("             CPU time per iteration (all threads): amorph %.2f ms, torch %.2f ms"
                   % (acpu, tcpu))
+            if len(torch_lines) > 1:
+                for line in torch_lines:
+                    print("             " + line)
             print("             torch %s, %d thread(s), BLAS: %s"
                   % (theirs[0]["torch_version"], theirs[0]["torch_threads"],
                      ", ".join(theirs[0]["blas"]) or "none mapped"))

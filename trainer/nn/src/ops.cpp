@@ -30,7 +30,7 @@ void linear_forward(T* out, const T* inp, const T* weight, const T* bias, const 
   else if (residual && residual != out)
     y = ConstMatMap<T>(residual, N, OC);
   else if (bias && !residual)
-    y = ConstRowVecMap<T>(bias, OC).replicate(N, 1);
+    for (int i = 0; i < N; ++i) std::copy_n(bias, OC, out + static_cast<size_t>(i) * OC);
   if (residual || bias)
     y.noalias() += x * w.transpose();
   else
