@@ -24,9 +24,10 @@ target_link_libraries(amorph_nn PUBLIC amorph_runtime Eigen3::Eigen)
 # not allocate. Threads have 8 MiB stacks.
 target_compile_definitions(amorph_nn PUBLIC EIGEN_STACK_ALLOCATION_LIMIT=1048576
                                             EIGEN_DONT_PARALLELIZE)
-# sqrt and exp without errno: lets the compiler vectorise Adam's and the softmax's loops (as
-# PyTorch is built). Private: it changes no interface.
-target_compile_options(amorph_nn PRIVATE -fno-math-errno)
+# sqrt and exp without errno let the compiler vectorise Adam's and the softmax's loops (PyTorch
+# is built so too), and 512-bit vectors for those loops (GCC prefers 256 for this CPU). Private:
+# they change no interface.
+target_compile_options(amorph_nn PRIVATE -fno-math-errno -mprefer-vector-width=512)
 if(AMORPH_TRAINER_MARCH)
   target_compile_options(amorph_nn PUBLIC -march=${AMORPH_TRAINER_MARCH})
 endif()
