@@ -7,7 +7,11 @@
 #
 #   bench/lcm_roundtrip.sh [--build DIR] [--seconds S] [--rate HZ] [--policy FILE]
 #                          [--robots "1 4 16 32"] [--kernels auto|reference|avx2|avx512]
-#                          [--rt-priority P] [--no-pin]
+#                          [--rt-priority P] [--no-pin] [--bodies "walker_7_main hopper_3 ..."]
+#
+# The robots cycle through --bodies (default: eight mixed bodies of 3..9 limbs, most of them RK4
+# walkers and humanoids at ~60-130 us per env step; "cheetah_7_full cheetah_4_front" are ~25 us
+# Euler bodies, for a run where the simulator's own cost does not set the limit).
 #
 # --rt-priority P runs both processes SCHED_FIFO at priority P (their --rt-priority; chrt for
 # lcm_pingpong; root): what a robot would do, and the way to keep other load on a shared machine
@@ -15,6 +19,8 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 build=build-lcm seconds=10 rate=500 policy="" robots="1 4 16 32" kernels=auto rt=0 pin=1
+bodies="walker_7_main humanoid_2d_9_full cheetah_4_front hopper_3 walker_4_flipped cheetah_7_full
+humanoid_2d_7_left_leg hopper_5"
 while (($#)); do
   case "$1" in
     --build) build=$2; shift 2 ;;
@@ -25,6 +31,7 @@ while (($#)); do
     --kernels) kernels=$2; shift 2 ;;
     --rt-priority) rt=$2; shift 2 ;;
     --no-pin) pin=0; shift ;;
+    --bodies) bodies=$2; shift 2 ;;
     *) echo "usage: see the header of $0" >&2; exit 2 ;;
   esac
 done
@@ -43,7 +50,8 @@ if [[ -z "${AMORPH_IN_BENCH_NETNS:-}" ]]; then
   export AMORPH_IN_BENCH_NETNS=1 BENCH_TMP=$tmp
   exec unshare -n sh -c 'ip link set lo up && ip route add 224.0.0.0/4 dev lo && exec "$0" "$@"' \
     "$0" --build "$build" --seconds "$seconds" --rate "$rate" --policy "$policy" \
-    --robots "$robots" --kernels "$kernels" --rt-priority "$rt" $([[ $pin == 0 ]] && echo --no-pin)
+    --robots "$robots" --kernels "$kernels" --rt-priority "$rt" --bodies "$bodies" \
+    $([[ $pin == 0 ]] && echo --no-pin)
 fi
 
 # Inside the namespace from here on.
@@ -56,12 +64,11 @@ if [[ $pin == 1 ]]; then
 fi
 rt_cmd=() rt_opt=()
 [[ $rt == 0 ]] || rt_cmd=(chrt -f "$rt") rt_opt=(--rt-priority "$rt")
-bodies=(walker_7_main humanoid_2d_9_full cheetah_4_front hopper_3 walker_4_flipped cheetah_7_full
-        humanoid_2d_7_left_leg hopper_5)
+read -r -a bodies <<<"$(echo $bodies)"
 tmp=$BENCH_TMP
 
 echo "# $(date -u +%FT%TZ), $(nproc) cores, load average $(cut -d' ' -f1-3 /proc/loadavg)," \
-     "kernels=$kernels, rt-priority=$rt, pinned=$pin, ${seconds} s per case"
+     "kernels=$kernels, rt-priority=$rt, pinned=$pin, ${seconds} s per case, bodies: ${bodies[*]}"
 "${rt_cmd[@]}" "$pingpong" --echo --url "$url" "${echo_pin[@]}" & echo_pid=$!
 sleep 0.3
 echo -n "transport (lcm_pingpong, 580 B at $rate Hz): "

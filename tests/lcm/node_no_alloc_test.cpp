@@ -9,14 +9,14 @@
 
 #include "amorph/node/inference.h"
 #include "amorph/node/receiver.h"
-#include "lcm/counting_allocator.h"
+#include "support/alloc_counter.h"
 #include "lcm/netns.h"
 #include "support/random_policy.h"
 
 namespace amorph::node {
 namespace {
 
-using amorph::testing::ArmedAllocations;
+using amorph::testing::AllocCounter;
 
 constexpr int kF = 19, kMaxLimbs = 32, kRobots = 8;
 
@@ -35,7 +35,7 @@ std::vector<uint8_t> observation_bytes_for(int32_t robot, int64_t seq, int n_lim
 }
 
 TEST(NodeNoAlloc, CountingHookSeesAllocations) {
-  ArmedAllocations armed;
+  AllocCounter armed;
   void* p = std::malloc(16);
   int* q = new int(3);
   asm volatile("" : : "r"(p), "r"(q) : "memory");
@@ -59,13 +59,13 @@ TEST(NodeNoAlloc, InferenceStepAllocatesNothingForAnyBatch) {
     for (int r = 0; r < kRobots; ++r)
       messages.push_back(observation_bytes_for(r, seq, 1 + (n - 1 + 5 * r) % kMaxLimbs, 1.0f));
     {
-      ArmedAllocations armed;
+      AllocCounter armed;
       for (const auto& m : messages)
         ASSERT_EQ(receiver.on_observation(m.data(), m.size(), seq), Drop::kNone);
       EXPECT_EQ(armed.count(), 0) << "the receiver's decode allocated at n " << n;
     }
     ++seq;
-    ArmedAllocations armed;
+    AllocCounter armed;
     ASSERT_EQ(inf.step->step(), kRobots);
     EXPECT_EQ(armed.count(), 0) << "step() allocated for a batch with " << n << " limbs";
   }
@@ -74,7 +74,7 @@ TEST(NodeNoAlloc, InferenceStepAllocatesNothingForAnyBatch) {
     for (int n = 1; n <= kMaxLimbs; ++n) {
       auto m = observation_bytes_for(3, seq++, n, 1.0f);
       ASSERT_EQ(receiver.on_observation(m.data(), m.size(), seq), Drop::kNone);
-      ArmedAllocations armed;
+      AllocCounter armed;
       ASSERT_EQ(inf.step->step(), 1);
       EXPECT_EQ(inf.step->step(), 0);  // and the empty step
       EXPECT_EQ(armed.count(), 0) << n;
@@ -86,7 +86,7 @@ TEST(NodeNoAlloc, InferenceStepAllocatesNothingForAnyBatch) {
       auto m = observation_bytes_for(r, seq, 4, r == 1 ? 3e38f : 1.0f);
       ASSERT_EQ(receiver.on_observation(m.data(), m.size(), seq), Drop::kNone);
     }
-    ArmedAllocations armed;
+    AllocCounter armed;
     EXPECT_EQ(inf.step->step(), 2);
     EXPECT_EQ(armed.count(), 0);
     EXPECT_EQ(inf.step->drops().get(Drop::kActFailed), 1u);
@@ -104,7 +104,7 @@ TEST(NodeNoAlloc, UdpmPublishAllocatesNothing) {
   ASSERT_TRUE(lcm.good());
   std::vector<uint8_t> small(static_cast<size_t>(action_bytes(32)), 1), big(5000, 2);
   lcm.publish(kActionChannel, small.data(), static_cast<unsigned>(small.size()));  // warm up
-  ArmedAllocations armed;
+  AllocCounter armed;
   for (int i = 0; i < 200; ++i)
     ASSERT_EQ(lcm.publish(kActionChannel, small.data(), static_cast<unsigned>(small.size())), 0);
   for (int i = 0; i < 10; ++i)  // fragmented: more than one datagram
