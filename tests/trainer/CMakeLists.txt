@@ -23,3 +23,5 @@ amorph_test(trainer_td3_metrics_test LABEL trainer SOURCES td3_metrics_test.cpp
 amorph_test(trainer_td3_cli_test LABEL trainer SOURCES td3_cli_test.cpp LIBS amorph_trainer)
 target_compile_definitions(trainer_td3_cli_test PRIVATE AMORPH_BINARY="$<TARGET_FILE:amorph>")
 add_dependencies(trainer_td3_cli_test amorph)
+amorph_test(trainer_td3_learning_test LABEL trainer SOURCES td3_learning_test.cpp
+            LIBS amorph_trainer)

@@ -1,0 +1,56 @@
+// A seeded learning run: TD3 with the small configuration on cheetah_3_back (torso, back thigh,
+// back shin; no termination, so every round is one 200-step episode) for 3000 counted steps,
+// 1000 of them random. The exported policy file, run deterministically by the runtime, must beat
+// random actions U(-1, 1) on the same initial states by a clear margin.
+//
+// Measured (docs/training.md): over seeds 1-5 the trained policy returned 111 to 160 (10
+// episodes of 200 steps, s.e. under 3), random actions -0.3 +- 2.5; the asserted margin, 50,
+// is under half the smallest gap seen. 3184 TD3 iterations: 12-36 s on this shared 2-core
+// machine.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+
+#include "amorph/policy.h"
+#include "amorph/trainer/evaluate.h"
+#include "amorph/trainer/run.h"
+#include "trainer/td3_fixtures.h"
+
+namespace amorph::trainer {
+namespace {
+
+TEST(Td3Learning, SmallConfigBeatsRandomOnCheetah3Back) {
+  TrainConfig c = small_config();
+  c.envs = {"cheetah_3_back"};
+  c.max_episode_steps = 200;
+  c.start_timesteps = 1000;
+  c.seed = 1;
+  const std::string dir = testing::fresh_dir("learning");
+  RunOptions opt;
+  opt.out_dir = dir;
+  opt.steps = 3000;
+  opt.threads = 2;
+  opt.checkpoint_every = 0;
+  const RunResult run = run_training(c, opt);
+  ASSERT_EQ(run.end, RunEnd::kFinished) << run.message;
+  EXPECT_EQ(run.counters.total_steps, 3184);  // 16 rounds of 199 counted steps
+
+  LoadResult policy = Policy::load_file(policy_path(dir));
+  ASSERT_TRUE(policy.ok()) << policy.message;
+  std::string error;
+  std::optional<sim::Morphology> m = sim::resolve_morphology("cheetah_3_back", &error);
+  ASSERT_TRUE(m) << error;
+  m->rules.max_episode_steps = 200;
+  EvalStats trained, random;
+  const uint64_t seed = 99;
+  ASSERT_TRUE(evaluate_policy(policy.policy, *m, 10, seed, {}, &trained, &error)) << error;
+  ASSERT_TRUE(evaluate(*m, 10, seed, {}, random_actor(seed + 1), &random, &error)) << error;
+  std::printf("trained %.2f +- %.2f, random %.2f +- %.2f (10 episodes of 200 steps)\n",
+              trained.mean_return(), trained.stderr_return(), random.mean_return(),
+              random.stderr_return());
+  EXPECT_GT(trained.mean_return(), random.mean_return() + 50);
+  std::filesystem::remove_all(dir);
+}
+
+}  // namespace
+}  // namespace amorph::trainer
