@@ -19,7 +19,7 @@
 //
 // Ownership: a Td3Learner owns all networks, optimiser states, per-thread workspaces and its
 // WorkerTeam. Batch arrays are only read during the call.
-// Cost: the constructor allocates everything (about 20 MiB per thread for the paper networks at
+// Cost: the constructor allocates everything (about 28 MiB per thread for the paper networks at
 // 50 x 7 tokens per thread); iteration() allocates nothing (tests/trainer/no_alloc_test.cpp).
 // Errors: a bad configuration or a batch over the capacity throws std::invalid_argument before
 // anything changes.
