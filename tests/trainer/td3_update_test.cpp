@@ -155,6 +155,32 @@ TEST(Td3Learner, ActorAndTargetsUpdateEveryPolicyFreqIterations) {
   EXPECT_FLOAT_EQ(n.critic_target[k], expect);
 }
 
+TEST(Td3Learner, OverflowingGradientsChangeNothing) {
+  // Finite but huge rewards overflow the squared error's gradient sums to infinity.
+  Td3Learner learner(small_actor(), {}, 10, 8, 4, 2);
+  BatchData d = make_batch(8, 4, 4);
+  for (float& r : d.reward) r = 3e38f;
+  const Td3Networks& n = learner.networks();
+  const std::vector<float> critic0(n.critic.data(), n.critic.data() + n.critic.size());
+  const std::vector<float> actor0(n.actor.data(), n.actor.data() + n.actor.size());
+  const Td3Report r = learner.iteration(d.batch, 0);
+  EXPECT_EQ(r.status, Td3Status::kNonFiniteCriticGradient);
+  EXPECT_FALSE(std::isfinite(r.critic_grad_norm));
+  EXPECT_FALSE(r.actor_updated);
+  EXPECT_EQ(n.critic_adam.step, 0);
+  EXPECT_EQ(n.actor_adam.step, 0);
+  for (size_t i = 0; i < critic0.size(); ++i) ASSERT_EQ(n.critic[i], critic0[i]);
+  for (size_t i = 0; i < actor0.size(); ++i) ASSERT_EQ(n.actor[i], actor0[i]);
+  // The learner goes on normally with a sane batch (gradients were left zeroed).
+  BatchData good = make_batch(8, 4, 5);
+  Td3Learner fresh(small_actor(), {}, 10, 8, 4, 2);
+  const Td3Report ok = learner.iteration(good.batch, 0), ok_fresh = fresh.iteration(good.batch, 0);
+  EXPECT_EQ(ok.status, Td3Status::kOk);
+  EXPECT_TRUE(ok.actor_updated);
+  EXPECT_EQ(ok.critic_loss, ok_fresh.critic_loss);
+  for (size_t i = 0; i < actor0.size(); ++i) ASSERT_EQ(n.actor[i], fresh.networks().actor[i]);
+}
+
 TEST(Td3Learner, CriticLossFallsOnAFixedBatch) {
   // Regressing on a fixed batch: the critic loss must fall (the targets move slowly).
   Td3Config config;
@@ -179,6 +205,16 @@ TEST(Td3Learner, BadBatchesAreRefused) {
   b = d.batch;
   b.noise = nullptr;
   EXPECT_THROW(learner.iteration(b, 0), std::invalid_argument);
+  b = d.batch;
+  std::vector<float> bad_reward = d.reward;
+  bad_reward[5] = std::nanf("");
+  b.reward = bad_reward.data();
+  try {
+    learner.iteration(b, 0);
+    FAIL() << "no exception";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("batch.reward[5]"), std::string::npos) << e.what();
+  }
   EXPECT_EQ(learner.networks().critic_adam.step, 0);  // nothing changed
   EXPECT_THROW(Td3Learner(small_actor(), {}, 9, 1, 4, 2), std::invalid_argument);
   NetworkConfig critic_like = small_actor();

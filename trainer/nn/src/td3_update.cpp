@@ -170,8 +170,22 @@ Td3Report Td3Learner::iteration(const Td3Batch& b, int64_t it) {
                                 " x limbs " + std::to_string(b.limbs) + " is outside 1.." +
                                 std::to_string(max_batch_) + " x 1.." +
                                 std::to_string(max_limbs_));
-  const int T = team_.size();
   const int n_total = b.batch * b.limbs;
+  const size_t S = static_cast<size_t>(nets_.actor_model.config.features_per_token);
+  const struct {
+    const char* name;
+    const float* data;
+    size_t n;
+  } arrays[] = {{"state", b.state, n_total * S},       {"action", b.action, size_t(n_total)},
+                {"reward", b.reward, size_t(b.batch)},  {"not_done", b.not_done, size_t(b.batch)},
+                {"next_state", b.next_state, n_total * S}, {"noise", b.noise, size_t(n_total)}};
+  for (const auto& a : arrays)
+    for (size_t i = 0; i < a.n; ++i)
+      if (!std::isfinite(a.data[i]))
+        throw std::invalid_argument("Td3Learner::iteration: batch." + std::string(a.name) + "[" +
+                                    std::to_string(i) + "] is " + std::to_string(a.data[i]) +
+                                    "; nothing was changed");
+  const int T = team_.size();
   const bool update_actor = it % config_.policy_freq == 0;
   const AdamConfig adam{config_.lr};
   const AdamStep critic_step = adam_begin_step(nets_.critic_adam, adam);
@@ -181,7 +195,8 @@ Td3Report Td3Learner::iteration(const Td3Batch& b, int64_t it) {
 
   // Sums every thread's gradient over this thread's parameter range into thread 0's array,
   // clips by the norm of the total and applies Adam. Every gradient array is left zeroed (the
-  // next iteration's zero_grad, fused into these passes). Returns the norm before clipping.
+  // next iteration's zero_grad, fused into these passes). Returns the norm before clipping; a
+  // non-finite norm (every thread sees the same) skips Adam, leaving the parameters as they were.
   auto reduce_clip_adam = [&](int t, float* (ThreadState::*grad), size_t n, float* params,
                               AdamState& adam_state, const AdamStep& step) {
     const auto [lo, hi] = share(n, t, T);
@@ -199,6 +214,10 @@ Td3Report Td3Learner::iteration(const Td3Batch& b, int64_t it) {
     double sq = 0;
     for (int u = 0; u < T; ++u) sq += threads_[u]->sum_sq;
     const double norm = std::sqrt(sq);
+    if (!std::isfinite(norm)) {
+      zero(total + lo, hi - lo);
+      return norm;
+    }
     const float scale = clip ? clip_coefficient(norm, config_.grad_clip) : 1.0f;
     adam_update(params, total, adam_state, step, lo, hi, scale, /*zero_grads=*/true);
     return norm;
@@ -216,7 +235,7 @@ Td3Report Td3Learner::iteration(const Td3Batch& b, int64_t it) {
                                                 nets_.critic.data(), nets_.critic_adam,
                                                 critic_step);
     if (t == 0) report.critic_grad_norm = critic_norm;
-    if (!update_actor) return;
+    if (!update_actor || !std::isfinite(critic_norm)) return;
     // The actor step reads the updated critic: every range must be written first.
     team_.barrier();
     if (end > begin) actor_slice(ts, b, static_cast<int>(begin), static_cast<int>(end), n_total);
@@ -225,6 +244,7 @@ Td3Report Td3Learner::iteration(const Td3Batch& b, int64_t it) {
     const double actor_norm = reduce_clip_adam(t, &ThreadState::actor_grad, actor_n,
                                                nets_.actor.data(), nets_.actor_adam, actor_step);
     if (t == 0) report.actor_grad_norm = actor_norm;
+    if (!std::isfinite(actor_norm)) return;
     {
       const auto [lo, hi] = share(actor_n, t, T);
       polyak_update(nets_.actor_target.data(), nets_.actor.data(), config_.tau, lo, hi);
@@ -235,9 +255,21 @@ Td3Report Td3Learner::iteration(const Td3Batch& b, int64_t it) {
     }
   });
   for (const auto& ts : threads_) report.critic_loss += ts->critic_loss;
+  if (!std::isfinite(report.critic_grad_norm)) {
+    // Nothing changed: undo the step counts Adam would have used.
+    nets_.critic_adam.step -= 1;
+    if (update_actor) nets_.actor_adam.step -= 1;
+    report.status = Td3Status::kNonFiniteCriticGradient;
+    return report;
+  }
   if (update_actor) {
-    report.actor_updated = true;
     for (const auto& ts : threads_) report.actor_loss += ts->actor_loss;
+    if (!std::isfinite(report.actor_grad_norm)) {
+      nets_.actor_adam.step -= 1;
+      report.status = Td3Status::kNonFiniteActorGradient;
+      return report;
+    }
+    report.actor_updated = true;
   }
   return report;
 }

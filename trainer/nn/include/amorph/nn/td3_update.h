@@ -21,8 +21,9 @@
 // WorkerTeam. Batch arrays are only read during the call.
 // Cost: the constructor allocates everything (about 28 MiB per thread for the paper networks at
 // 50 x 7 tokens per thread); iteration() allocates nothing (tests/trainer/no_alloc_test.cpp).
-// Errors: a bad configuration or a batch over the capacity throws std::invalid_argument before
-// anything changes.
+// Errors: a bad configuration, a batch over the capacity or a non-finite value in a batch throws
+// std::invalid_argument naming it, before anything changes. A gradient that overflows to a
+// non-finite norm skips that step and says so in Td3Report::status.
 // Thread safety: one caller at a time.
 #pragma once
 
@@ -65,12 +66,20 @@ struct Td3Batch {
 void draw_smoothing_noise(float* noise /*(n)*/, int n, double std, double clip,
                           std::mt19937_64& rng);
 
+// Data-dependent failures of an iteration (finite inputs can still overflow: huge rewards).
+enum class Td3Status {
+  kOk = 0,
+  kNonFiniteCriticGradient,  // nothing was changed
+  kNonFiniteActorGradient,   // the critic step was applied; the actor and targets were not
+};
+
 // What one iteration did.
 struct Td3Report {
+  Td3Status status = Td3Status::kOk;
   double critic_loss = 0;       // mse(Q1, y) + mse(Q2, y)
   double critic_grad_norm = 0;  // before clipping, over both critics
-  bool actor_updated = false;
-  double actor_loss = 0;        // -mean Q1(s, actor(s)); 0 when the actor was not updated
+  bool actor_updated = false;   // the actor step and the target updates were applied
+  double actor_loss = 0;        // -mean Q1(s, actor(s)); 0 when not computed
   double actor_grad_norm = 0;
 };
 
