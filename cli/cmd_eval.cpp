@@ -1,11 +1,11 @@
 // amorph eval --policy FILE (--suite S [--split train|test|all] | --envs A,B,...) --episodes K
 // [--seed S] [--json]: the deterministic policy, through the runtime, on whole episodes.
 #include <cstdio>
-#include <sstream>
 
 #include "amorph/policy.h"
 #include "amorph/sim/morphology.h"
 #include "amorph/trainer/evaluate.h"
+#include "amorph/trainer/train_config.h"
 #include "args.h"
 #include "commands.h"
 #include "json.h"
@@ -75,11 +75,7 @@ int run_eval(int argc, char** argv) {
     }
     names = *listed;
   } else {
-    const std::string s = args.str("--envs");
-    const char sep = s.find(';') != std::string::npos ? ';' : ',';
-    std::stringstream ss(s);
-    for (std::string item; std::getline(ss, item, sep);)
-      if (!item.empty()) names.push_back(item);
+    names = trainer::parse_env_list(args.str("--envs"));
     if (names.empty()) return args.usage_error("--envs names no morphology");
   }
 

@@ -40,16 +40,6 @@ std::string dashed(const std::string& key) {
   return s;
 }
 
-// --envs: ';' separates names when present (one-line variants hold commas), else ','.
-std::vector<std::string> split_envs(const std::string& s) {
-  const char sep = s.find(';') != std::string::npos ? ';' : ',';
-  std::vector<std::string> out;
-  std::stringstream ss(s);
-  for (std::string item; std::getline(ss, item, sep);)
-    if (!item.empty()) out.push_back(item);
-  return out;
-}
-
 std::string join(const std::vector<std::string>& v, const char* sep = ", ") {
   std::string s;
   for (size_t i = 0; i < v.size(); ++i) s += (i ? sep : "") + v[i];
@@ -160,7 +150,7 @@ int run_train(int argc, char** argv) {
                               join(sim::suite_names()));
     config.envs = *names;
   } else if (args.has("--envs")) {
-    config.envs = split_envs(args.str("--envs"));
+    config.envs = trainer::parse_env_list(args.str("--envs"));
   } else if (!resume) {
     return args.usage_error("give --suite NAME or --envs A,B,...");
   }

@@ -25,3 +25,4 @@ target_compile_definitions(trainer_td3_cli_test PRIVATE AMORPH_BINARY="$<TARGET_
 add_dependencies(trainer_td3_cli_test amorph)
 amorph_test(trainer_td3_learning_test LABEL trainer SOURCES td3_learning_test.cpp
             LIBS amorph_trainer)
+amorph_test(trainer_td3_config_test LABEL trainer SOURCES td3_config_test.cpp LIBS amorph_trainer)

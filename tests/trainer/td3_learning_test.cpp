@@ -3,10 +3,10 @@
 // 1000 of them random. The exported policy file, run deterministically by the runtime, must beat
 // random actions U(-1, 1) on the same initial states by a clear margin.
 //
-// Measured (docs/training.md): over seeds 1-5 the trained policy returned 111 to 160 (10
-// episodes of 200 steps, s.e. under 3), random actions -0.3 +- 2.5; the asserted margin, 50,
-// is under half the smallest gap seen. 3184 TD3 iterations: 12-36 s on this shared 2-core
-// machine.
+// Measured (docs/training.md): over seeds 1-5 the trained policy returned 106 to 187 (10
+// episodes of 200 steps, s.e. under 4), random actions -0.3 +- 2.5; the asserted margin, 50,
+// is under half the smallest gap seen. 3184 TD3 iterations: 12 s on a quiet moment of this
+// 2-core machine, 50-90 s while other work shares it.
 #include <gtest/gtest.h>
 
 #include <filesystem>

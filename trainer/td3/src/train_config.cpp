@@ -285,6 +285,18 @@ std::optional<TrainConfig> preset_config(const std::string& name) {
 
 std::vector<std::string> preset_names() { return {"paper", "small"}; }
 
+std::vector<std::string> parse_env_list(const std::string& text) {
+  const char sep = text.find(';') != std::string::npos ? ';' : ',';
+  std::vector<std::string> out;
+  size_t start = 0;
+  while (start <= text.size()) {
+    const size_t end = std::min(text.find(sep, start), text.size());
+    if (end > start) out.push_back(text.substr(start, end - start));
+    start = end + 1;
+  }
+  return out;
+}
+
 int64_t replay_capacity(const TrainConfig& c, int num_envs) {
   if (c.replay_size > 0) return c.replay_size;
   // main.py: `if num_envs_train > args.rb_max // 1e6: max_size = args.rb_max // num_envs_train`.

@@ -63,6 +63,11 @@ TrainConfig small_config();
 std::optional<TrainConfig> preset_config(const std::string& name);
 std::vector<std::string> preset_names();
 
+// A list of env names as the command line gives it: ';'-separated when the text holds a ';'
+// (one-line variants such as "walker:left1,right1" hold commas), else ','-separated; empty
+// items are dropped.
+std::vector<std::string> parse_env_list(const std::string& text);
+
 // Per-buffer capacity: replay_size when set, else the reference's rule: 1e6, or
 // rb_max // num_envs when num_envs > rb_max // 1e6 (more than 10 envs at rb_max = 10e6).
 int64_t replay_capacity(const TrainConfig& config, int num_envs);
