@@ -12,17 +12,19 @@ amorph_test(trainer_no_alloc_test LABEL trainer SOURCES no_alloc_test.cpp LIBS a
 
 # trainer/td3: the TD3 loop over many morphologies (replay buffers, the round and update
 # schedule, checkpoints and resume, metrics and the curve, the CLI, a seeded learning run).
-amorph_test(trainer_td3_replay_buffer_test LABEL trainer SOURCES td3_replay_buffer_test.cpp
-            LIBS amorph_trainer)
-amorph_test(trainer_td3_schedule_test LABEL trainer SOURCES td3_schedule_test.cpp
-            LIBS amorph_trainer)
-amorph_test(trainer_td3_checkpoint_test LABEL trainer SOURCES td3_checkpoint_test.cpp
-            LIBS amorph_trainer)
-amorph_test(trainer_td3_metrics_test LABEL trainer SOURCES td3_metrics_test.cpp
-            LIBS amorph_trainer)
-amorph_test(trainer_td3_cli_test LABEL trainer SOURCES td3_cli_test.cpp LIBS amorph_trainer)
-target_compile_definitions(trainer_td3_cli_test PRIVATE AMORPH_BINARY="$<TARGET_FILE:amorph>")
-add_dependencies(trainer_td3_cli_test amorph)
-amorph_test(trainer_td3_learning_test LABEL trainer SOURCES td3_learning_test.cpp
-            LIBS amorph_trainer)
-amorph_test(trainer_td3_config_test LABEL trainer SOURCES td3_config_test.cpp LIBS amorph_trainer)
+if(TARGET amorph_trainer)
+  amorph_test(trainer_td3_replay_buffer_test LABEL trainer SOURCES td3_replay_buffer_test.cpp
+              LIBS amorph_trainer)
+  amorph_test(trainer_td3_schedule_test LABEL trainer SOURCES td3_schedule_test.cpp
+              LIBS amorph_trainer)
+  amorph_test(trainer_td3_checkpoint_test LABEL trainer SOURCES td3_checkpoint_test.cpp
+              LIBS amorph_trainer)
+  amorph_test(trainer_td3_metrics_test LABEL trainer SOURCES td3_metrics_test.cpp
+              LIBS amorph_trainer)
+  amorph_test(trainer_td3_cli_test LABEL trainer SOURCES td3_cli_test.cpp LIBS amorph_trainer)
+  target_compile_definitions(trainer_td3_cli_test PRIVATE AMORPH_BINARY="$<TARGET_FILE:amorph>")
+  add_dependencies(trainer_td3_cli_test amorph)
+  amorph_test(trainer_td3_learning_test LABEL trainer SOURCES td3_learning_test.cpp
+              LIBS amorph_trainer)
+  amorph_test(trainer_td3_config_test LABEL trainer SOURCES td3_config_test.cpp LIBS amorph_trainer)
+endif()
