@@ -135,15 +135,18 @@ RunResult run_training(const TrainConfig& config, const RunOptions& opt) {
     const double el = since(t0);
     const double sps = (c.total_steps - start.total_steps) / std::max(el, 1e-9);
     const double ups = (c.updates - start.updates) / std::max(el, 1e-9);
-    const double eta = sps > 0 ? (opt.steps - c.total_steps) / sps : NAN;
+    double eta = sps > 0 ? (opt.steps - c.total_steps) / sps : NAN;
+    const bool time_bound = opt.max_minutes > 0 && !(eta < opt.max_minutes * 60 - el);
+    if (time_bound) eta = opt.max_minutes * 60 - el;
     char buf[256];
     std::snprintf(buf, sizeof buf,
                   "[train] %s round %lld | steps %lld/%lld (%.1f%%)%s | %.1f updates/s | %.1f "
-                  "env steps/s | ETA %s |",
+                  "env steps/s | ETA %s%s |",
                   what, static_cast<long long>(trainer.last_round().round),
                   static_cast<long long>(c.total_steps), static_cast<long long>(opt.steps),
                   100.0 * c.total_steps / opt.steps, trainer.random_phase() ? " random" : "", ups,
-                  sps, duration_text(std::max(0.0, eta)).c_str());
+                  sps, duration_text(std::max(0.0, eta)).c_str(),
+                  time_bound ? " (time limit)" : "");
     std::string line = buf;
     for (int i = 0; i < n && i < static_cast<int>(trainer.last_round().envs.size()); ++i) {
       std::snprintf(buf, sizeof buf, " %s %.1f", trainer.env_names()[i].c_str(),

@@ -121,7 +121,7 @@ class Trainer {
     kDiverged,   // the actor gave a non-finite action; the state is no longer usable
   };
   // Runs the current round from wherever it stands to its end. should_stop (nullable) is asked
-  // after the collection and after every TD3 iteration.
+  // before every TD3 iteration, the first time right after the collection; true stops there.
   Outcome advance(const std::function<bool()>& should_stop = nullptr);
 
   // The round that advance() last finished, or is inside of (while stopped).
