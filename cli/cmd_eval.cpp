@@ -41,6 +41,7 @@ int run_eval(int argc, char** argv) {
   args.option("--max-episode-steps", "N", "time limit (the paper's 1000)", "1000");
   args.flag("--fixed-limb-types", "humanoid and NerveNet cheetah limb types as intended");
   args.flag("--recompute-kinematics", "tokens from the state after each step");
+  args.flag("--xpos-aliasing", "the reference code's absolute limb x (mujoco-py aliasing)");
   args.flag("--json", "print the results as one JSON object");
   if (!args.parse(argc, argv)) return args.exit_code();
   const long long episodes = args.integer("--episodes");
@@ -93,6 +94,7 @@ int run_eval(int argc, char** argv) {
   options.fixed_humanoid_limb_types = args.set("--fixed-limb-types");
   options.fixed_nervenet_cheetah_limb_types = args.set("--fixed-limb-types");
   options.recompute_kinematics_after_step = args.set("--recompute-kinematics");
+  options.mujoco_py_xpos_aliasing = args.set("--xpos-aliasing");
 
   std::vector<trainer::EvalStats> results;
   for (const std::string& name : names) {

@@ -245,6 +245,11 @@ const std::vector<Descriptor>& descriptors() {
                             [](TrainConfig& c) -> bool& {
                               return c.env_options.recompute_kinematics_after_step;
                             }));
+    t.push_back(nested_bool("mujoco_py_xpos_aliasing",
+                            "the reference code's absolute limb x (mujoco-py view aliasing)",
+                            [](TrainConfig& c) -> bool& {
+                              return c.env_options.mujoco_py_xpos_aliasing;
+                            }));
     t.push_back(nested_int<uint64_t>("seed", "random seed (networks, envs, noise, sampling)",
                                      [](TrainConfig& c) -> uint64_t& { return c.seed; }, 0,
                                      std::numeric_limits<int64_t>::max()));

@@ -50,12 +50,19 @@ std::vector<std::string> text_differences(const std::string& stored, const Train
   }
   std::vector<std::string> out;
   std::set<std::string> seen;
+  // A field added after the checkpoint was written comes with a default that keeps the old
+  // behaviour: absent matches that default.
+  const std::vector<ConfigField> defaults = config_fields(paper_config());
   for (const ConfigField& f : config_fields(now)) {
     seen.insert(f.key);
     auto it = std::find_if(theirs.begin(), theirs.end(),
                            [&](const auto& kv) { return kv.first == f.key; });
-    if (it == theirs.end())
+    auto d = std::find_if(defaults.begin(), defaults.end(),
+                          [&](const ConfigField& g) { return g.key == f.key; });
+    if (it == theirs.end() && !(d != defaults.end() && d->value == f.value))
       out.push_back(f.key + ": absent in the checkpoint, " + f.value + " now");
+    else if (it == theirs.end())
+      continue;
     else if (it->second != f.value)
       out.push_back(f.key + ": " + it->second + " in the checkpoint, " + f.value + " now");
   }
@@ -353,6 +360,7 @@ std::vector<uint8_t> Trainer::export_actor(const std::string& created_utc,
         << " fixed_nervenet_cheetah_limb_types="
         << config_.env_options.fixed_nervenet_cheetah_limb_types
         << " recompute_kinematics=" << config_.env_options.recompute_kinematics_after_step
+        << " mujoco_py_xpos_aliasing=" << config_.env_options.mujoco_py_xpos_aliasing
         << " max_episode_steps=" << config_.max_episode_steps;
   meta.notes = notes.str();
   return nn::export_policy(nets.actor_model, nets.actor.data(), meta);
