@@ -103,24 +103,32 @@ TEST(Td3Learner, DeterministicForSeedAndThreads) {
   }
 }
 
-TEST(Td3Learner, ThreadCountsAgreeToRounding) {
-  // Odd batch (uneven split) and a limb count the other tests do not use.
-  Td3Learner one(small_actor(), {}, 6, 11, 3, 1), two(small_actor(), {}, 6, 11, 3, 2),
-      three(small_actor(), {}, 6, 11, 3, 3);
+TEST(Td3Learner, ThreadCountsGiveTheSameBits) {
+  // An odd batch (uneven chunks) and a limb count the other tests do not use. Room for 61
+  // samples makes 2 chunks; 3 threads make 3 (every thread gets one), so that one differs by
+  // float rounding.
+  Td3Learner one(small_actor(), {}, 6, 61, 3, 1), two(small_actor(), {}, 6, 61, 3, 2),
+      three(small_actor(), {}, 6, 61, 3, 3);
+  EXPECT_EQ(one.chunks(), 2);
+  EXPECT_EQ(two.chunks(), 2);
+  EXPECT_EQ(three.chunks(), 3);
   for (int it = 0; it < 3; ++it) {
-    BatchData d = make_batch(11, 3, 200 + it);
+    BatchData d = make_batch(59, 3, 200 + it);
     const Td3Report r1 = one.iteration(d.batch, it), r2 = two.iteration(d.batch, it),
                     r3 = three.iteration(d.batch, it);
-    EXPECT_NEAR(r1.critic_loss, r2.critic_loss, 1e-5 * r1.critic_loss);
+    EXPECT_EQ(r1.critic_loss, r2.critic_loss);
+    EXPECT_EQ(r1.actor_loss, r2.actor_loss);
     EXPECT_NEAR(r1.critic_loss, r3.critic_loss, 1e-5 * r1.critic_loss);
-    EXPECT_NEAR(r1.actor_loss, r2.actor_loss, 1e-5 * std::abs(r1.actor_loss) + 1e-8);
+    EXPECT_NEAR(r1.actor_loss, r3.actor_loss, 1e-5 * std::abs(r1.actor_loss) + 1e-8);
   }
-  for (const Td3Learner* other : {&two, &three}) {
-    const Td3Networks &a = one.networks(), &b = other->networks();
-    EXPECT_TRUE(all_close(b.actor.data(), a.actor.data(), a.actor.size(), 2e-6));
-    EXPECT_TRUE(all_close(b.critic.data(), a.critic.data(), a.critic.size(), 2e-6));
-    EXPECT_TRUE(all_close(b.critic_target.data(), a.critic_target.data(), a.critic.size(), 2e-7));
-  }
+  const Td3Networks &a = one.networks(), &b = two.networks(), &c = three.networks();
+  for (size_t i = 0; i < a.actor.size(); ++i) ASSERT_EQ(a.actor[i], b.actor[i]) << i;
+  for (size_t i = 0; i < a.critic.size(); ++i) ASSERT_EQ(a.critic[i], b.critic[i]) << i;
+  for (size_t i = 0; i < a.critic.size(); ++i)
+    ASSERT_EQ(a.critic_target[i], b.critic_target[i]) << i;
+  EXPECT_TRUE(all_close(c.actor.data(), a.actor.data(), a.actor.size(), 2e-6));
+  EXPECT_TRUE(all_close(c.critic.data(), a.critic.data(), a.critic.size(), 2e-6));
+  EXPECT_TRUE(all_close(c.critic_target.data(), a.critic_target.data(), a.critic.size(), 2e-7));
 }
 
 TEST(Td3Learner, ActorAndTargetsUpdateEveryPolicyFreqIterations) {

@@ -206,11 +206,16 @@ TEST(Network, CriticGradientsMatchFiniteDifferences) {
     Vec action = normal_vector(N, rng, 0.5), R = normal_vector(N, rng), daction(N, 0.0);
     critic_forward<double>(ws, critic, p, state.data(), action.data(), B, L);
     critic_backward<double>(daction.data(), &g, ws, R.data(), critic, p);
+    // critic_backward leaves the whole input gradient (N x (S + 1)) in ws.dinput.
+    Vec dstate(state.size());
+    for (int i = 0; i < N; ++i)
+      for (int f = 0; f < S; ++f) dstate[i * S + f] = ws.dinput[i * (S + 1) + f];
     auto loss = [&] {
       critic_forward<double>(ws, critic, p, state.data(), action.data(), B, L);
       return dot(ws.output, R.data(), R.size());
     };
-    std::vector<Probe> probes = {{"action", action.data(), daction.data(), action.size()}};
+    std::vector<Probe> probes = {{"action", action.data(), daction.data(), action.size()},
+                                 {"state", state.data(), dstate.data(), state.size()}};
     for (const TensorSlot& s : critic.tensors)
       probes.push_back({s.name, params.data() + s.offset, grads.data() + s.offset, s.count});
     expect_gradients_match(probes, loss);

@@ -3,6 +3,7 @@
 #include "amorph/nn/td3_update.h"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstring>
 #include <stdexcept>
@@ -53,38 +54,45 @@ Td3Networks::Td3Networks(const NetworkConfig& actor_config, uint64_t seed)
   }
 }
 
-// Everything one thread needs for its slice of a batch.
+// What one thread needs to run a chunk: workspaces and small buffers, sized for one chunk.
 struct Td3Learner::ThreadState {
-  ThreadState(const Td3Networks& nets, int max_batch, int max_limbs, bool owns_grads)
-      : actor_ws(nets.actor_model, max_batch, max_limbs),
-        critic_ws{TransformerWorkspace<float>(nets.critic_model, max_batch, max_limbs),
-                  TransformerWorkspace<float>(nets.critic_model, max_batch, max_limbs)},
-        actor_grad_memory(owns_grads ? nets.actor.size() : 0),
-        critic_grad_memory(owns_grads ? nets.critic.size() : 0),
-        next_action(static_cast<size_t>(max_batch) * max_limbs),
-        target(static_cast<size_t>(max_batch) * max_limbs),
-        dq(static_cast<size_t>(max_batch) * max_limbs),
-        daction(static_cast<size_t>(max_batch) * max_limbs) {}
-
-  // Binds the gradient views, to this thread's arrays or (thread 0) to the shared ones.
-  void bind(const Td3Networks& nets, float* actor_base, float* critic_base) {
-    actor_grad = actor_base;
-    critic_grad = critic_base;
-    actor_grads = bind_params(nets.actor_model, actor_base);
-    const size_t pc = nets.critic_model.param_floats;
-    for (int k = 0; k < 2; ++k) critic_grads[k] = bind_params(nets.critic_model, critic_base + k * pc);
-  }
+  ThreadState(const Td3Networks& nets, int max_samples, int max_limbs)
+      : actor_ws(nets.actor_model, max_samples, max_limbs),
+        critic_ws{TransformerWorkspace<float>(nets.critic_model, max_samples, max_limbs),
+                  TransformerWorkspace<float>(nets.critic_model, max_samples, max_limbs)},
+        next_action(static_cast<size_t>(max_samples) * max_limbs),
+        target(static_cast<size_t>(max_samples) * max_limbs),
+        dq(static_cast<size_t>(max_samples) * max_limbs),
+        daction(static_cast<size_t>(max_samples) * max_limbs) {}
 
   TransformerWorkspace<float> actor_ws;
   TransformerWorkspace<float> critic_ws[2];
-  AlignedBuffer<float> actor_grad_memory, critic_grad_memory;
-  float* actor_grad = nullptr;   // (actor param_floats)
-  float* critic_grad = nullptr;  // (2 x critic param_floats)
-  TransformerParams<float> actor_grads, critic_grads[2];
   AlignedBuffer<float> next_action, target, dq, daction;  // (Nt) each
-  double critic_loss = 0, actor_loss = 0;
-  double sum_sq = 0;  // this thread's share of the gradient norm
 };
+
+// One chunk of the batch: its gradient arrays (zero between iterations) and loss shares.
+struct Td3Learner::ChunkState {
+  explicit ChunkState(const Td3Networks& nets)
+      : actor_grad(nets.actor.size()), critic_grad(nets.critic.size()) {
+    actor_grads = bind_params(nets.actor_model, actor_grad.data());
+    const size_t pc = nets.critic_model.param_floats;
+    for (int k = 0; k < 2; ++k)
+      critic_grads[k] = bind_params(nets.critic_model, critic_grad.data() + k * pc);
+  }
+
+  AlignedBuffer<float> actor_grad;   // (actor param_floats)
+  AlignedBuffer<float> critic_grad;  // (2 x critic param_floats)
+  TransformerParams<float> actor_grads, critic_grads[2];
+  double critic_loss = 0, actor_loss = 0;
+};
+
+namespace {
+// Chunks of about this many samples (the paper batch of 100 makes 2); at most kMaxChunks.
+constexpr int kChunkSamples = 50;
+constexpr int kMaxChunks = 8;
+// Each parameter array is reduced, clipped and updated in this many pieces.
+constexpr int kPieces = 64;
+}  // namespace
 
 Td3Learner::Td3Learner(const NetworkConfig& actor_config, const Td3Config& config, uint64_t seed,
                        int max_batch, int max_limbs, int threads, std::vector<int> cpus)
@@ -99,16 +107,22 @@ Td3Learner::Td3Learner(const NetworkConfig& actor_config, const Td3Config& confi
   if (max_batch < threads)
     throw std::invalid_argument("Td3Learner: max_batch " + std::to_string(max_batch) +
                                 " is smaller than the thread count " + std::to_string(threads));
-  const int per_thread = (max_batch + threads - 1) / threads;
+  if (max_limbs < 1)
+    throw std::invalid_argument("Td3Learner: max_limbs " + std::to_string(max_limbs) +
+                                " must be >= 1");
+  const int by_size = std::min(kMaxChunks, (max_batch + kChunkSamples - 1) / kChunkSamples);
+  chunk_count_ = std::min(max_batch, std::max(threads, by_size));
+  const int per_chunk = (max_batch + chunk_count_ - 1) / chunk_count_;
   for (int t = 0; t < threads; ++t)
-    threads_.push_back(std::make_unique<ThreadState>(nets_, per_thread, max_limbs, true));
-  for (auto& ts : threads_) ts->bind(nets_, ts->actor_grad_memory.data(), ts->critic_grad_memory.data());
+    threads_.push_back(std::make_unique<ThreadState>(nets_, per_chunk, max_limbs));
+  for (int c = 0; c < chunk_count_; ++c) chunks_.push_back(std::make_unique<ChunkState>(nets_));
+  piece_sum_sq_.assign(kPieces, 0.0);
 }
 
 Td3Learner::~Td3Learner() = default;
 
-void Td3Learner::critic_slice(ThreadState& ts, const Td3Batch& b, int begin, int end,
-                              int n_total) {
+void Td3Learner::critic_chunk(ThreadState& ts, ChunkState& cs, const Td3Batch& b, int begin,
+                              int end, int n_total) {
   const int L = b.limbs, Bt = end - begin, Nt = Bt * L;
   const int S = nets_.actor_model.config.features_per_token;
   const size_t tok = static_cast<size_t>(begin) * L, st = tok * S;
@@ -129,28 +143,28 @@ void Td3Learner::critic_slice(ThreadState& ts, const Td3Batch& b, int begin, int
     ts.target[i] = b.reward[s] + b.not_done[s] * discount * q;
   }
   // Both critics on (s, a), regressed on y.
-  ts.critic_loss = 0;
+  cs.critic_loss = 0;
   for (int k = 0; k < 2; ++k) {
     critic_forward(ts.critic_ws[k], nets_.critic_model, nets_.critic_params[k], b.state + st,
                    b.action + tok, Bt, L);
     const float* q = ts.critic_ws[k].output;
-    ts.critic_loss += mse_loss_forward(q, ts.target.data(), Nt, n_total);
+    cs.critic_loss += mse_loss_forward(q, ts.target.data(), Nt, n_total);
     zero(ts.dq.data(), Nt);
     mse_loss_backward(ts.dq.data(), q, ts.target.data(), Nt, n_total);
-    critic_backward<float>(nullptr, &ts.critic_grads[k], ts.critic_ws[k], ts.dq.data(),
+    critic_backward<float>(nullptr, &cs.critic_grads[k], ts.critic_ws[k], ts.dq.data(),
                            nets_.critic_model, nets_.critic_params[k]);
   }
 }
 
-void Td3Learner::actor_slice(ThreadState& ts, const Td3Batch& b, int begin, int end,
-                             int n_total) {
+void Td3Learner::actor_chunk(ThreadState& ts, ChunkState& cs, const Td3Batch& b, int begin,
+                             int end, int n_total) {
   const int L = b.limbs, Bt = end - begin, Nt = Bt * L;
   const int S = nets_.actor_model.config.features_per_token;
   const size_t tok = static_cast<size_t>(begin) * L, st = tok * S;
   transformer_forward(ts.actor_ws, nets_.actor_model, nets_.actor_params, b.state + st, Bt, L);
   critic_forward(ts.critic_ws[0], nets_.critic_model, nets_.critic_params[0], b.state + st,
                  ts.actor_ws.output, Bt, L);
-  ts.actor_loss = negative_mean_forward(ts.critic_ws[0].output, Nt, n_total);
+  cs.actor_loss = negative_mean_forward(ts.critic_ws[0].output, Nt, n_total);
   zero(ts.dq.data(), Nt);
   negative_mean_backward(ts.dq.data(), Nt, n_total);
   // The critic is only differentiated for its action input: no critic parameter gradients
@@ -158,7 +172,7 @@ void Td3Learner::actor_slice(ThreadState& ts, const Td3Batch& b, int begin, int 
   zero(ts.daction.data(), Nt);
   critic_backward<float>(ts.daction.data(), nullptr, ts.critic_ws[0], ts.dq.data(),
                          nets_.critic_model, nets_.critic_params[0]);
-  transformer_backward<float>(nullptr, &ts.actor_grads, ts.actor_ws, ts.daction.data(),
+  transformer_backward<float>(nullptr, &cs.actor_grads, ts.actor_ws, ts.daction.data(),
                               nets_.actor_model, nets_.actor_params);
 }
 
@@ -185,7 +199,7 @@ Td3Report Td3Learner::iteration(const Td3Batch& b, int64_t it) {
         throw std::invalid_argument("Td3Learner::iteration: batch." + std::string(a.name) + "[" +
                                     std::to_string(i) + "] is " + std::to_string(a.data[i]) +
                                     "; nothing was changed");
-  const int T = team_.size();
+  const int K = chunk_count_;
   const bool update_actor = it % config_.policy_freq == 0;
   const AdamConfig adam{config_.lr};
   const AdamStep critic_step = adam_begin_step(nets_.critic_adam, adam);
@@ -193,68 +207,103 @@ Td3Report Td3Learner::iteration(const Td3Batch& b, int64_t it) {
   const size_t critic_n = nets_.critic.size(), actor_n = nets_.actor.size();
   const bool clip = config_.grad_clip > 0;
 
-  // Sums every thread's gradient over this thread's parameter range into thread 0's array,
-  // clips by the norm of the total and applies Adam. Every gradient array is left zeroed (the
-  // next iteration's zero_grad, fused into these passes). Returns the norm before clipping; a
-  // non-finite norm (every thread sees the same) skips Adam, leaving the parameters as they were.
-  auto reduce_clip_adam = [&](int t, float* (ThreadState::*grad), size_t n, float* params,
-                              AdamState& adam_state, const AdamStep& step) {
-    const auto [lo, hi] = share(n, t, T);
-    float* total = threads_[0].get()->*grad;
-    for (int u = 1; u < T; ++u) {
-      float* __restrict g = threads_[u].get()->*grad;
-      float* __restrict sum = total;
+  // Work is handed out in numbered units (chunks of the batch, pieces of a parameter array)
+  // that each thread takes from a shared counter: a thread the scheduler stops holds up only
+  // the unit it has. A unit's result does not depend on which thread ran it, and sums over
+  // units run in unit order, so the result is the same for every thread count.
+  enum Counter { kCriticChunks, kCriticReduce, kCriticAdam, kActorChunks, kActorReduce,
+                 kActorAdam, kPolyak, kCounters };
+  std::atomic<int> next[kCounters];
+  for (auto& n : next) n.store(0, std::memory_order_relaxed);
+  auto for_each_unit = [&](Counter c, int count, auto&& fn) {
+    for (int u; (u = next[c].fetch_add(1, std::memory_order_relaxed)) < count;) fn(u);
+  };
+  auto chunk_range = [&](int c) { return share(b.batch, c, K); };
+  // Sums the chunks' gradients of one piece into chunk 0's array, zeroing the others (the next
+  // iteration's zero_grad), and keeps the piece's sum of squares.
+  auto reduce_piece = [&](float* (*grad)(ChunkState&), size_t n, int p) {
+    const auto [lo, hi] = share(n, p, kPieces);
+    float* __restrict total = grad(*chunks_[0]);
+    for (int c = 1; c < K; ++c) {
+      float* __restrict g = grad(*chunks_[c]);
       for (size_t i = lo; i < hi; ++i) {
-        sum[i] += g[i];
+        total[i] += g[i];
         g[i] = 0.0f;
       }
     }
-    threads_[t]->sum_sq = sum_of_squares(total, lo, hi);
-    team_.barrier();
+    piece_sum_sq_[p] = sum_of_squares(total, lo, hi);
+  };
+  auto total_norm = [&] {
     double sq = 0;
-    for (int u = 0; u < T; ++u) sq += threads_[u]->sum_sq;
-    const double norm = std::sqrt(sq);
+    for (int p = 0; p < kPieces; ++p) sq += piece_sum_sq_[p];
+    return std::sqrt(sq);
+  };
+  // Clip and Adam on one piece, leaving the summed gradient zeroed; a non-finite norm only
+  // zeroes it (the parameters stay as they were).
+  auto adam_piece = [&](float* total, size_t n, float* params, AdamState& state,
+                        const AdamStep& step, double norm, int p) {
+    const auto [lo, hi] = share(n, p, kPieces);
     if (!std::isfinite(norm)) {
       zero(total + lo, hi - lo);
-      return norm;
+      return;
     }
     const float scale = clip ? clip_coefficient(norm, config_.grad_clip) : 1.0f;
-    adam_update(params, total, adam_state, step, lo, hi, scale, /*zero_grads=*/true);
-    return norm;
+    adam_update(params, total, state, step, lo, hi, scale, /*zero_grads=*/true);
   };
+  auto critic_grad = [](ChunkState& c) { return c.critic_grad.data(); };
+  auto actor_grad = [](ChunkState& c) { return c.actor_grad.data(); };
 
   Td3Report report;
   team_.run([&](int t) {
     ThreadState& ts = *threads_[t];
-    const auto [begin, end] = share(b.batch, t, T);
-    // Gradient arrays are zero here: the constructor zeroes them, reduce_clip_adam re-zeroes.
-    if (end > begin) critic_slice(ts, b, static_cast<int>(begin), static_cast<int>(end), n_total);
-    else ts.critic_loss = 0;
+    // Gradient arrays are zero here: the constructor zeroes them, the reduction and Adam re-zero.
+    for_each_unit(kCriticChunks, K, [&](int c) {
+      const auto [begin, end] = chunk_range(c);
+      chunks_[c]->critic_loss = 0;
+      if (end > begin)
+        critic_chunk(ts, *chunks_[c], b, static_cast<int>(begin), static_cast<int>(end), n_total);
+    });
     team_.barrier();
-    const double critic_norm = reduce_clip_adam(t, &ThreadState::critic_grad, critic_n,
-                                                nets_.critic.data(), nets_.critic_adam,
-                                                critic_step);
+    for_each_unit(kCriticReduce, kPieces, [&](int p) { reduce_piece(critic_grad, critic_n, p); });
+    team_.barrier();
+    const double critic_norm = total_norm();
+    for_each_unit(kCriticAdam, kPieces, [&](int p) {
+      adam_piece(chunks_[0]->critic_grad.data(), critic_n, nets_.critic.data(),
+                 nets_.critic_adam, critic_step, critic_norm, p);
+    });
     if (t == 0) report.critic_grad_norm = critic_norm;
     if (!update_actor || !std::isfinite(critic_norm)) return;
-    // The actor step reads the updated critic: every range must be written first.
+    // The actor step reads the updated critic: every piece must be written first.
     team_.barrier();
-    if (end > begin) actor_slice(ts, b, static_cast<int>(begin), static_cast<int>(end), n_total);
-    else ts.actor_loss = 0;
+    for_each_unit(kActorChunks, K, [&](int c) {
+      const auto [begin, end] = chunk_range(c);
+      chunks_[c]->actor_loss = 0;
+      if (end > begin)
+        actor_chunk(ts, *chunks_[c], b, static_cast<int>(begin), static_cast<int>(end), n_total);
+    });
     team_.barrier();
-    const double actor_norm = reduce_clip_adam(t, &ThreadState::actor_grad, actor_n,
-                                               nets_.actor.data(), nets_.actor_adam, actor_step);
+    for_each_unit(kActorReduce, kPieces, [&](int p) { reduce_piece(actor_grad, actor_n, p); });
+    team_.barrier();
+    const double actor_norm = total_norm();
     if (t == 0) report.actor_grad_norm = actor_norm;
+    for_each_unit(kActorAdam, kPieces, [&](int p) {
+      adam_piece(chunks_[0]->actor_grad.data(), actor_n, nets_.actor.data(), nets_.actor_adam,
+                 actor_step, actor_norm, p);
+    });
     if (!std::isfinite(actor_norm)) return;
-    {
-      const auto [lo, hi] = share(actor_n, t, T);
-      polyak_update(nets_.actor_target.data(), nets_.actor.data(), config_.tau, lo, hi);
-    }
-    {
-      const auto [lo, hi] = share(critic_n, t, T);
-      polyak_update(nets_.critic_target.data(), nets_.critic.data(), config_.tau, lo, hi);
-    }
+    // Polyak reads the updated online networks.
+    team_.barrier();
+    for_each_unit(kPolyak, 2 * kPieces, [&](int u) {
+      if (u < kPieces) {
+        const auto [lo, hi] = share(actor_n, u, kPieces);
+        polyak_update(nets_.actor_target.data(), nets_.actor.data(), config_.tau, lo, hi);
+      } else {
+        const auto [lo, hi] = share(critic_n, u - kPieces, kPieces);
+        polyak_update(nets_.critic_target.data(), nets_.critic.data(), config_.tau, lo, hi);
+      }
+    });
   });
-  for (const auto& ts : threads_) report.critic_loss += ts->critic_loss;
+  for (const auto& cs : chunks_) report.critic_loss += cs->critic_loss;
   if (!std::isfinite(report.critic_grad_norm)) {
     // Nothing changed: undo the step counts Adam would have used.
     nets_.critic_adam.step -= 1;
@@ -263,7 +312,7 @@ Td3Report Td3Learner::iteration(const Td3Batch& b, int64_t it) {
     return report;
   }
   if (update_actor) {
-    for (const auto& ts : threads_) report.actor_loss += ts->actor_loss;
+    for (const auto& cs : chunks_) report.actor_loss += cs->actor_loss;
     if (!std::isfinite(report.actor_grad_norm)) {
       nets_.actor_adam.step -= 1;
       report.status = Td3Status::kNonFiniteActorGradient;

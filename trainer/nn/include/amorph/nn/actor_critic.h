@@ -31,7 +31,8 @@ void critic_forward(TransformerWorkspace<T>& ws, const TransformerModel& critic,
                     const T* action /*(N)*/, int B, int L);
 
 // Back-propagates dq through the critic's last forward: daction += dQ/daction (N values), and
-// grads (nullable) += the parameter gradients. Uses ws.dinput as working memory.
+// grads += the parameter gradients. Nullable: daction, grads. With daction, ws.dinput holds the
+// whole input gradient (N x (S + 1)) afterwards.
 template <typename T>
 void critic_backward(T* daction /*(N)*/, const TransformerParams<T>* grads,
                      TransformerWorkspace<T>& ws, const T* dq /*(N)*/,

@@ -11,16 +11,20 @@
 //   actor loss = -mean Q1(s, actor(s)) over B x L; clip over the actor; Adam;
 //   Polyak (tau) on the actor target and both critic targets.
 //
-// Threads: the batch is split into contiguous slices of samples, one per team thread; each
-// thread runs the forward and backward of its slice into its own gradient array, then the
-// threads sum the gradients over disjoint parameter ranges in a fixed order, clip and apply
-// Adam. The result is deterministic for a given seed and thread count; different thread counts
-// differ by float rounding (the gradient sums are grouped differently).
+// Threads: the batch is cut into a fixed number of chunks of samples (about 50 samples each, at
+// most 8 chunks, at least one per thread: 2 for the paper batch of 100). Each chunk's forward
+// and backward runs on whichever thread takes it next, into the chunk's own gradient arrays;
+// then the chunks' gradients are summed in chunk order, piece by piece of the parameter arrays,
+// and clipped and stepped by Adam piece by piece, the pieces again taken by whichever thread is
+// free. A thread the scheduler stops (the machine is shared) thus holds up only the unit it has.
+// No result depends on which thread ran a unit: an iteration gives the same bits for every
+// thread count up to the chunk count, run after run (tests/trainer/td3_update_test.cpp).
 //
 // Ownership: a Td3Learner owns all networks, optimiser states, per-thread workspaces and its
 // WorkerTeam. Batch arrays are only read during the call.
-// Cost: the constructor allocates everything (about 28 MiB per thread for the paper networks at
-// 50 x 7 tokens per thread); iteration() allocates nothing (tests/trainer/no_alloc_test.cpp).
+// Cost: the constructor allocates everything (for the paper networks at 100 x 7: about 23 MiB of
+// workspaces per thread and 4.8 MiB of gradients per chunk); iteration() allocates nothing
+// (tests/trainer/no_alloc_test.cpp).
 // Errors: a bad configuration, a batch over the capacity or a non-finite value in a batch throws
 // std::invalid_argument naming it, before anything changes. A gradient that overflows to a
 // non-finite norm skips that step and says so in Td3Report::status.
@@ -117,17 +121,25 @@ class Td3Learner {
   const Td3Networks& networks() const { return nets_; }
   const Td3Config& config() const { return config_; }
   int threads() const { return team_.size(); }
+  // How many chunks a batch is cut into (fixed at construction; see the file comment).
+  int chunks() const { return chunk_count_; }
 
  private:
   struct ThreadState;
-  void critic_slice(ThreadState& ts, const Td3Batch& b, int begin, int end, int n_total);
-  void actor_slice(ThreadState& ts, const Td3Batch& b, int begin, int end, int n_total);
+  struct ChunkState;
+  void critic_chunk(ThreadState& ts, ChunkState& cs, const Td3Batch& b, int begin, int end,
+                    int n_total);
+  void actor_chunk(ThreadState& ts, ChunkState& cs, const Td3Batch& b, int begin, int end,
+                   int n_total);
 
   Td3Config config_;
   int max_batch_, max_limbs_;
+  int chunk_count_ = 1;
   Td3Networks nets_;
   WorkerTeam team_;
-  std::vector<std::unique_ptr<ThreadState>> threads_;
+  std::vector<std::unique_ptr<ThreadState>> threads_;  // workspaces, one per thread
+  std::vector<std::unique_ptr<ChunkState>> chunks_;    // gradients, one per chunk of the batch
+  std::vector<double> piece_sum_sq_;                   // (pieces) for the gradient norm
 };
 
 }  // namespace amorph::nn
