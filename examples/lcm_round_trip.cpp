@@ -1,0 +1,77 @@
+// One LCM round trip, as a robot's controller does it: publish an observation_t of this robot's
+// limb tokens, wait for the action_t that answers it, print the actions. Needs a running policy
+// node (`amorph serve`) and nothing else of amorph: the message types are schemas/*.lcm.
+//
+// LCM traffic must stay on this host: run both inside a private network namespace, e.g.
+//   unshare -n sh -c 'ip link set lo up && ip route add 224.0.0.0/4 dev lo &&
+//     build/cli/amorph serve --policy build/demo/reference_actor.amorph & pid=$!; sleep 1;
+//     build/examples/lcm_round_trip; kill $pid'
+#include <lcm/lcm-cpp.hpp>
+
+#include <chrono>
+#include <cstdio>
+#include <random>
+
+#include "amorph/node/messages.h"  // channel names, the default URL (udpm with ttl=0)
+#include "amorph_lcm/action_t.hpp"
+#include "amorph_lcm/observation_t.hpp"
+
+namespace {
+
+struct Answer {
+  bool received = false;
+  amorph_lcm::action_t action;
+  int64_t expected_sequence = 0;
+  void on_action(const lcm::ReceiveBuffer*, const std::string&, const amorph_lcm::action_t* a) {
+    if (a->robot_id == 1 && a->sequence == expected_sequence) {
+      action = *a;
+      received = true;
+    }
+  }
+};
+
+}  // namespace
+
+int main() {
+  lcm::LCM lcm(amorph::node::kDefaultLcmUrl);
+  if (!lcm.good()) {
+    std::fprintf(stderr, "LCM did not start on %s (is there a multicast route? see the header)\n",
+                 amorph::node::kDefaultLcmUrl);
+    return 1;
+  }
+  Answer answer;
+  lcm.subscribe(amorph::node::kActionChannel, &Answer::on_action, &answer);
+
+  // A 7-limb robot with 19 features per limb (the SMP token layout). Real robots fill tokens
+  // from their state (facts.md 3.1); here they are random.
+  amorph_lcm::observation_t obs;
+  obs.n_limbs = 7;
+  obs.features_per_limb = 19;
+  obs.n_tokens = obs.n_limbs * obs.features_per_limb;
+  obs.robot_id = 1;
+  obs.sequence = std::chrono::duration_cast<std::chrono::microseconds>(
+                     std::chrono::system_clock::now().time_since_epoch()).count();
+  obs.utime = 0;
+  obs.morphology_hash = 0;  // a real robot announces its body (morphology_t) and sends its hash
+  std::mt19937 rng(1);
+  std::normal_distribution<float> g(0.0f, 1.0f);
+  for (int i = 0; i < obs.n_tokens; ++i) obs.tokens.push_back(g(rng));
+  answer.expected_sequence = obs.sequence;
+
+  const auto start = std::chrono::steady_clock::now();
+  lcm.publish(amorph::node::kObservationChannel, &obs);
+  while (!answer.received) {
+    if (std::chrono::steady_clock::now() - start > std::chrono::seconds(2)) {
+      std::fprintf(stderr, "no answer within 2 s: is `amorph serve` running in this namespace?\n");
+      return 1;
+    }
+    lcm.handleTimeout(100);
+  }
+  const double rtt_us =
+      std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - start).count();
+  std::printf("answered in %.0f us (policy compute %.1f us, %d robot(s) in its batch)\n", rtt_us,
+              answer.action.compute_us, answer.action.batch_robots);
+  for (int i = 0; i < answer.action.n_limbs; ++i)
+    std::printf("limb %d: %+.6f%s\n", i, answer.action.actions[i], i == 0 ? "  (torso: ignored)" : "");
+  return 0;
+}
