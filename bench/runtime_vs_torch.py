@@ -183,7 +183,7 @@ def best_of(runs, key):
 
 
 def check_parity(args, policy, state_dict):
-    """`amorph act` and PyTorch on the same tokens: the same network, or the timing means nothing."""
+    """`amorph act` and PyTorch on the same tokens: the same network, or the timing is moot."""
     import random
     rng = random.Random(3)
     tokens = [[rng.gauss(0.0, 1.0) for _ in range(FEATURES)] for _ in range(7)]

@@ -2,8 +2,8 @@
 // runtime/CMakeLists.txt): the templates of kernels_simd.h over 16-float zmm vectors. Register
 // tile: up to 12 rows x 32 columns: 24 accumulators, 2 panel vectors and a broadcast of the 32
 // zmm registers. Measured on Zen 5 against 6 x 64, 7 x 64 (one accumulator spills: GCC 12 does
-// not fold the broadcast into the FMA), 8 x 64 (spills) and 8 x 48: as fast or faster at every limb count, and
-// the one shape that runs the 7- and 9-limb calls as a single tile. Reached only through
+// not fold the broadcast into the FMA), 8 x 64 (spills) and 8 x 48: as fast or faster at every
+// limb count, and the one shape that runs the 7- and 9-limb calls as a single tile. Reached only through
 // avx512_kernels(), which checks the CPU first.
 
 // GCC 12's AVX-512 headers build their "undefined" vectors as `__m512 __Y = __Y;`, which

@@ -274,7 +274,8 @@ void attention(const float* qkv, int ldqkv, int n, int D, int heads, float* prob
       for (; c < dh; c += L) {
         const int r = dh - c < L ? dh - c : L;
         V a = Isa::zero();
-        for (int j = 0; j < n; ++j) a = Isa::fmadd(Isa::set1(p[j]), Isa::loadu_part(v + j * ld + c, r), a);
+        for (int j = 0; j < n; ++j)
+          a = Isa::fmadd(Isa::set1(p[j]), Isa::loadu_part(v + j * ld + c, r), a);
         Isa::storeu_part(ci + c, a, r);
       }
     }

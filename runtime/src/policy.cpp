@@ -276,7 +276,8 @@ void PolicyLoader::pack(Policy& policy, const detail::KernelSet& kernels) {
   order.push_back(&packed->decoder);
   auto aligned = [](size_t floats) { return (floats + 15) / 16 * 16; };  // 64-byte boundaries
   size_t total = 0;
-  for (const LinearLayer* layer : order) total += aligned(kernels.packed_floats(layer->in, layer->out));
+  for (const LinearLayer* layer : order)
+    total += aligned(kernels.packed_floats(layer->in, layer->out));
   if (total > 0) {
     float* block = detail::aligned_alloc_floats(total);
     packed->owned.push_back(block);

@@ -163,7 +163,8 @@ TEST_P(KernelSetTest, LinearMatchesReferenceForEveryShapeRowCountAndEpilogue) {
         std::vector<float> y0(static_cast<size_t>(m + 1) * ldy, kSentinel);
         if (e == Epilogue::kAccumulate)
           for (int i = 0; i < m; ++i)
-            for (int j = 0; j < s.out; ++j) y0[static_cast<size_t>(i) * ldy + j] = 0.25f * (i - j % 7);
+            for (int j = 0; j < s.out; ++j)
+              y0[static_cast<size_t>(i) * ldy + j] = 0.25f * (i - j % 7);
         std::vector<float> want = y0, got = y0;
         ref_.linear(layer, x.data(), ldx, m, want.data(), ldy, e);
         set_->linear(layer, x.data(), ldx, m, got.data(), ldy, e);
@@ -351,7 +352,8 @@ TEST(ReferenceKernels, LinearByHand) {
   const float x[] = {1, 1, 1, 2, 0, 1};  // (2 x 3)
   float y[4] = {};
   detail::reference_kernels().linear(layer, x, 3, 2, y, 2, Epilogue::kStore);
-  // Row 0: 2 · (0.5 + 6) = 13, 2 · (-10 + 3) = -14; row 1: 2 · (0.5 + 5) = 11, 2 · (-10 + 2) = -16.
+  // Row 0: 2 · (0.5 + 6) = 13, 2 · (-10 + 3) = -14;
+  // row 1: 2 · (0.5 + 5) = 11, 2 · (-10 + 2) = -16.
   EXPECT_EQ(y[0], 13.0f);
   EXPECT_EQ(y[1], -14.0f);
   EXPECT_EQ(y[2], 11.0f);
