@@ -12,6 +12,7 @@
 #include <cstdio>
 #include <random>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "amorph/nn/td3_update.h"
@@ -40,6 +41,35 @@ struct Batch {
   std::vector<float> state, action, reward, not_done, next_state;
 };
 
+// A fixed amount of scalar work (about 50 ms), the same on every thread.
+double burn() {
+  volatile double sink = 0;
+  double x = 0;
+  for (long i = 0; i < 60000000; ++i) x += static_cast<double>(i) * 1e-9;
+  sink = x;
+  return sink;
+}
+
+// How many cores' worth of time the machine gives this process right now with `threads` busy
+// threads: threads x (one burn alone) / (threads burns at once), each pinned like the benchmark.
+// 1.0 means a second thread buys nothing (a shared or quota-limited machine); it should be near
+// `threads` on an idle one. Printed beside the timings so that they can be read correctly.
+double parallel_capacity(int threads, const std::vector<int>& cpus) {
+  if (threads < 2) return 1.0;
+  const double t0 = now_ms();
+  burn();
+  const double alone = now_ms() - t0;
+  std::vector<std::thread> workers;
+  const double t1 = now_ms();
+  for (int i = 0; i < threads; ++i)
+    workers.emplace_back([i, &cpus] {
+      if (!cpus.empty()) pin_current_thread(cpus[i % cpus.size()]);
+      burn();
+    });
+  for (std::thread& w : workers) w.join();
+  return threads * alone / (now_ms() - t1);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -49,7 +79,8 @@ int main(int argc, char** argv) {
                  "Output: median, p90, p99 and max milliseconds per iteration (each sample the\n"
                  "mean of one even and one odd iteration); with --json one line with keys\n"
                  "impl, threads, batch, limbs, pairs, median_ms, p90_ms, p99_ms, max_ms, mean_ms, cpu_ms\n"
-                 "(CPU time of all threads per iteration).");
+                 "(CPU time of all threads per iteration), parallel_capacity (cores' worth of time\n"
+                 "the machine gave to that many busy threads just before).");
   args.option("--threads", "T", "threads (the batch is split across them)", "1");
   args.option("--cpus", "C[,C...]", "CPUs to pin thread i to (the i-th, cycling); empty: no pinning",
               "0,1");
@@ -101,6 +132,7 @@ int main(int argc, char** argv) {
     ++it;
   };
   for (long long i = 0; i < warmup + (warmup % 2); ++i) iteration();  // end on an even index
+  const double capacity = parallel_capacity(static_cast<int>(threads), cpus);
   std::vector<double> per_iteration_ms;
   const double cpu0 = cpu_ms();
   for (long long p = 0; p < pairs; ++p) {
@@ -128,14 +160,15 @@ int main(int argc, char** argv) {
         .field("max_ms", stats.max)
         .field("mean_ms", stats.mean)
         .field("cpu_ms", cpu_per_iteration)
+        .field("parallel_capacity", capacity)
         .end_object();
     std::printf("%s\n", j.str().c_str());
   } else {
     std::printf("amorph TD3 iteration, batch %d x %d limbs, %lld thread(s): median %.2f ms, "
                 "p90 %.2f, p99 %.2f, max %.2f; CPU %.2f ms per iteration (%lld pairs after %lld "
-                "warm-up)\n",
+                "warm-up); the machine gave %.2f cores' worth of time to %lld busy threads\n",
                 B, L, threads, stats.p50, p90, stats.p99, stats.max, cpu_per_iteration, pairs,
-                warmup);
+                warmup, capacity, threads);
   }
   return 0;
 }

@@ -138,6 +138,7 @@ def main():
                     [sys.executable, os.path.abspath(__file__), "--torch-worker", "--threads-one",
                      str(threads), "--torch-threads", str(torch_threads)] + common, env=env))
         a = statistics.median(r["median_ms"] for r in ours)
+        capacity = statistics.median(r["parallel_capacity"] for r in ours)
         a90 = statistics.median(r["p90_ms"] for r in ours)
         acpu = statistics.median(r["cpu_ms"] for r in ours)
         torch_lines = []
@@ -158,6 +159,7 @@ def main():
             print(json.dumps(dict(threads=threads, amorph_median_ms=a, amorph_p90_ms=a90,
                                   torch_median_ms=t, torch_p90_ms=t90, speedup=t / a,
                                   amorph_cpu_ms=acpu, torch_cpu_ms=tcpu,
+                                  parallel_capacity=capacity,
                                   torch_intra_op_threads=best_config[0],
                                   torch_openblas_threads=best_config[1],
                                   torch_omp_passive=best_config[2],
@@ -168,12 +170,16 @@ def main():
                   "torch / amorph = %.2fx" % (threads, a, a90, t, t90, t / a))
             print("             CPU time per iteration (all threads): amorph %.2f ms, torch %.2f ms"
                   % (acpu, tcpu))
+            if threads > 1:
+                print("             the machine gave %.2f cores' worth of time to %d busy threads"
+                      " (measured before each amorph run; 1.0: the second thread buys nothing)"
+                      % (capacity, threads))
             if len(torch_lines) > 1:
                 for line in torch_lines:
                     print("             " + line)
-            print("             torch %s, %d thread(s), BLAS: %s"
-                  % (theirs[0]["torch_version"], theirs[0]["torch_threads"],
-                     ", ".join(theirs[0]["blas"]) or "none mapped"))
+            print("             torch %s (compared: intra-op threads %d, OpenBLAS threads %d), "
+                  "BLAS: %s" % (theirs[0]["torch_version"], best_config[0], best_config[1],
+                                ", ".join(theirs[0]["blas"]) or "none mapped"))
     return 0
 
 
