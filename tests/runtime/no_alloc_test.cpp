@@ -1,66 +1,19 @@
 // Proof that the hot path allocates nothing: a counting allocator (operator new and, outside the
 // RealtimeSanitizer build, malloc and friends) armed around act() / act_batch() for every limb
 // count, the batched path, and the attention output.
-#include <dlfcn.h>
 #include <gtest/gtest.h>
 
-#include <atomic>
 #include <cstdlib>
-#include <new>
 
 #include "amorph/session.h"
+#include "support/alloc_counter.h"
 #include "support/kernel_names.h"
 #include "support/random_policy.h"
-
-namespace {
-std::atomic<bool> g_armed{false};
-std::atomic<long> g_allocations{0};
-void note_allocation() {
-  if (g_armed.load(std::memory_order_relaxed)) g_allocations.fetch_add(1);
-}
-}  // namespace
-
-#ifndef AMORPH_RTSAN
-// Interpose the C allocator: glibc lets the executable define these; __libc_* are the real ones.
-extern "C" {
-void* __libc_malloc(size_t);
-void* __libc_calloc(size_t, size_t);
-void* __libc_realloc(void*, size_t);
-void* __libc_memalign(size_t, size_t);
-void __libc_free(void*);
-void* malloc(size_t n) { note_allocation(); return __libc_malloc(n); }
-void* calloc(size_t a, size_t b) { note_allocation(); return __libc_calloc(a, b); }
-void* realloc(void* p, size_t n) { note_allocation(); return __libc_realloc(p, n); }
-void free(void* p) { __libc_free(p); }
-void* aligned_alloc(size_t al, size_t n) { note_allocation(); return __libc_memalign(al, n); }
-void* memalign(size_t al, size_t n) { note_allocation(); return __libc_memalign(al, n); }
-int posix_memalign(void** out, size_t al, size_t n) {
-  note_allocation();
-  *out = __libc_memalign(al, n);
-  return *out ? 0 : 12;
-}
-}
-#endif
-
-void* operator new(size_t n) {
-  note_allocation();
-  if (void* p = std::malloc(n ? n : 1)) return p;
-  throw std::bad_alloc();
-}
-void* operator new[](size_t n) { return operator new(n); }
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete[](void* p) noexcept { std::free(p); }
-void operator delete(void* p, size_t) noexcept { std::free(p); }
-void operator delete[](void* p, size_t) noexcept { std::free(p); }
 
 namespace amorph {
 namespace {
 
-struct Armed {
-  Armed() { g_allocations = 0; g_armed = true; }
-  ~Armed() { g_armed = false; }
-  long count() const { return g_allocations.load(); }
-};
+using Armed = testing::AllocCounter;
 
 std::shared_ptr<const Policy> paper_policy(KernelChoice kernels) {
   auto bytes = testing::random_policy_bytes(testing::paper_actor_config(), 1);

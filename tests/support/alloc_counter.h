@@ -1,7 +1,7 @@
 // A counting allocator hook for no-allocation proofs: include it in exactly one source file of a
 // test executable (it replaces the program's operator new/delete and, outside the
 // RealtimeSanitizer build, malloc and friends); allocations are counted while an AllocCounter
-// is alive. Same technique as tests/runtime/no_alloc_test.cpp.
+// is alive.
 #pragma once
 
 #include <atomic>
