@@ -78,12 +78,12 @@ int main(int argc, char** argv) {
                  "bench/td3_vs_torch.py runs this beside PyTorch.",
                  "Output: median, p90, p99 and max milliseconds per iteration (each sample the\n"
                  "mean of one even and one odd iteration); with --json one line with keys\n"
-                 "impl, threads, batch, limbs, pairs, median_ms, p90_ms, p99_ms, max_ms, mean_ms, cpu_ms\n"
-                 "(CPU time of all threads per iteration), parallel_capacity (cores' worth of time\n"
-                 "the machine gave to that many busy threads just before).");
+                 "impl, threads, batch, limbs, pairs, median_ms, p90_ms, p99_ms, max_ms, mean_ms,\n"
+                 "cpu_ms (CPU time of all threads per iteration), parallel_capacity (cores' worth\n"
+                 "of time the machine gave to that many busy threads just before).");
   args.option("--threads", "T", "threads (the batch is split across them)", "1");
-  args.option("--cpus", "C[,C...]", "CPUs to pin thread i to (the i-th, cycling); empty: no pinning",
-              "0,1");
+  args.option("--cpus", "C[,C...]",
+              "CPUs to pin thread i to (the i-th, cycling); empty: no pinning", "0,1");
   args.option("--batch", "B", "samples per batch", "100");
   args.option("--limbs", "L", "limbs per sample", "7");
   args.option("--pairs", "P", "timed pairs of iterations", "50");

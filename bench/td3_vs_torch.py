@@ -16,8 +16,10 @@ cycle through 4 fixed random ones; the smoothing noise is drawn inside the timed
 PyTorch runs in its own process, on Debian's torch linked to OpenBLAS (the script prints which
 BLAS library the process mapped), with torch.set_num_threads and OPENBLAS_NUM_THREADS set before
 torch loads. For T > 1 it is timed four ways (intra-op T and OpenBLAS T; T and 1; 1 and T; T and T
-with OMP_WAIT_POLICY=PASSIVE) and the fastest is compared. --repeats R alternates the two R times and reports the median of the
-medians, because the machine is shared.
+with OMP_WAIT_POLICY=PASSIVE) and the fastest is compared. --repeats R alternates the two R
+times and reports the median of the medians, because the machine is shared. Before each C++ run
+with T > 1 threads a probe measures how many cores' worth of time the machine gives T busy
+threads (printed: near 1.0 means the timings cannot show a parallel speed-up).
 
 Run with /usr/bin/python3 (Debian's python3-torch):
   /usr/bin/python3 bench/td3_vs_torch.py --build build-trainer
@@ -89,7 +91,8 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter,
                                  epilog=__doc__.split("\n\n", 1)[1])
-    ap.add_argument("--build", default="build-trainer", help="build folder holding bench/td3_vs_torch")
+    ap.add_argument("--build", default="build-trainer",
+                    help="build folder holding bench/td3_vs_torch")
     ap.add_argument("--threads", default="1,2", help="thread counts, comma-separated")
     ap.add_argument("--pairs", type=int, default=40, help="timed pairs of iterations")
     ap.add_argument("--warmup", type=int, default=10, help="untimed iterations first")
@@ -171,8 +174,8 @@ def main():
             print("             CPU time per iteration (all threads): amorph %.2f ms, torch %.2f ms"
                   % (acpu, tcpu))
             if threads > 1:
-                print("             the machine gave %.2f cores' worth of time to %d busy threads"
-                      " (measured before each amorph run; 1.0: the second thread buys nothing)"
+                print("             the machine gave %.2f cores' worth of time to %d busy "
+                      "threads (probed before each amorph run; 1.0: a second thread buys nothing)"
                       % (capacity, threads))
             if len(torch_lines) > 1:
                 for line in torch_lines:

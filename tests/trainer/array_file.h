@@ -63,7 +63,8 @@ inline ArrayMap read_arrays(const std::string& path) {
     int64_t n = 1;
     for (int64_t d : shape) n *= d;
     NamedArray a{shape, std::vector<float>(static_cast<size_t>(n))};
-    in.read(reinterpret_cast<char*>(a.data.data()), static_cast<std::streamsize>(n * sizeof(float)));
+    in.read(reinterpret_cast<char*>(a.data.data()),
+            static_cast<std::streamsize>(n * sizeof(float)));
     if (!in) throw std::runtime_error(path + ": truncated at array " + name);
     arrays[name] = std::move(a);
   }

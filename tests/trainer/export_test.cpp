@@ -103,7 +103,8 @@ INSTANTIATE_TEST_SUITE_P(
     ::testing::Values(Case{"paper_actor", paper_actor_config(), KernelChoice::kAuto},
                       Case{"paper_actor_reference_kernels", paper_actor_config(),
                            KernelChoice::kReference},
-                      Case{"paper_critic", critic_config(paper_actor_config()), KernelChoice::kAuto},
+                      Case{"paper_critic", critic_config(paper_actor_config()),
+                           KernelChoice::kAuto},
                       Case{"small_pre_norm", small_pre_norm(), KernelChoice::kAuto}),
     [](const ::testing::TestParamInfo<Case>& info) { return std::string(info.param.name); });
 
@@ -118,7 +119,8 @@ TEST(Export, CriticOnStateAndActionMatchesRuntimeOnConcatenatedTokens) {
   const int L = 6, S = 19;
   SessionResult s = Session::create(policy, L);
   ASSERT_TRUE(s.ok());
-  std::vector<float> state = testing::random_tokens(L, S, 3), action = testing::random_tokens(L, 1, 4);
+  std::vector<float> state = testing::random_tokens(L, S, 3);
+  std::vector<float> action = testing::random_tokens(L, 1, 4);
   std::vector<float> tokens;
   for (int i = 0; i < L; ++i) {
     tokens.insert(tokens.end(), state.begin() + i * S, state.begin() + (i + 1) * S);

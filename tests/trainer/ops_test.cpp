@@ -316,8 +316,8 @@ TEST(Concat, ForwardAndBackward) {
     concat_forward<double>(out.data(), a.data(), b.data(), N, CA, CB);
     return dot(out.data(), R.data(), out.size());
   };
-  expect_gradients_match({{"a", a.data(), da.data(), da.size()}, {"b", b.data(), db.data(), db.size()}},
-                         loss);
+  expect_gradients_match(
+      {{"a", a.data(), da.data(), da.size()}, {"b", b.data(), db.data(), db.size()}}, loss);
 }
 
 TEST(Losses, MseMatchesDefinitionAndSlicesAddUp) {

@@ -159,7 +159,8 @@ class TorchParity : public ::testing::Test {
     }
 
     // Run the reference.
-    const std::string dir = ::testing::TempDir() + "amorph_torch_parity_" + std::to_string(getpid());
+    const std::string dir =
+        ::testing::TempDir() + "amorph_torch_parity_" + std::to_string(getpid());
     const std::string in_path = dir + "_in.bin", out_path = dir + "_out.bin",
                       err_path = dir + "_err.txt";
     testing::write_arrays(in_path, r.in);

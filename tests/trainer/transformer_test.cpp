@@ -299,7 +299,8 @@ TEST(Init, FollowsThePyTorchDefaultsOfTheReference) {
   for (const TensorSlot& s : model.tensors)
     if (s.name.rfind("layers.0.", 0) == 0)
       for (int l = 1; l < 3; ++l) {
-        const TensorSlot& other = model.slot("layers." + std::to_string(l) + "." + s.name.substr(9));
+        const TensorSlot& other =
+            model.slot("layers." + std::to_string(l) + "." + s.name.substr(9));
         for (size_t i = 0; i < s.count; ++i)
           ASSERT_EQ(p[s.offset + i], p[other.offset + i]) << other.name;
       }
