@@ -6,8 +6,6 @@
 // after done (resets untimed). Reports p50 / p99 per call, steps per second from the mean of
 // step + observe, and observe / step at the median (the goal: under 10 %). A second run with
 // EnvOptions::recompute_kinematics_after_step shows what consistent kinematics would cost.
-#include <sched.h>
-#include <time.h>
 
 #include <cstdio>
 #include <cstdlib>
@@ -15,6 +13,7 @@
 #include <string>
 #include <vector>
 
+#include "amorph/clock.h"
 #include "amorph/sim/env.h"
 #include "amorph/sim/rng.h"
 #include "args.h"
@@ -28,12 +27,6 @@ using amorph::cli::Json;
 using amorph::cli::Percentiles;
 using amorph::cli::percentiles;
 using namespace amorph::sim;
-
-double now_us() {
-  timespec ts;
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  return ts.tv_sec * 1e6 + ts.tv_nsec * 1e-3;
-}
 
 struct Result {
   Percentiles step, observe;
@@ -54,11 +47,11 @@ Result measure(const Morphology& morphology, const EnvOptions& options, long ste
   observe_us.reserve(steps);
   for (long k = 0; k < warmup + steps; ++k) {
     for (float& a : actions) a = static_cast<float>(rng.uniform(-1, 1));
-    const double t0 = now_us();
+    const double t0 = amorph::monotonic_us();
     const StepResult r = env.step(actions.data());
-    const double t1 = now_us();
+    const double t1 = amorph::monotonic_us();
     env.observe(tokens.data());
-    const double t2 = now_us();
+    const double t2 = amorph::monotonic_us();
     if (k >= warmup) {
       step_us.push_back(t1 - t0);
       observe_us.push_back(t2 - t1);
@@ -93,13 +86,8 @@ int main(int argc, char** argv) {
   const long long cpu = args.integer("--cpu");
   if (args.failed()) return 2;
   if (steps < 10) return args.usage_error("--steps must be >= 10");
-  if (cpu >= 0) {
-    cpu_set_t set;
-    CPU_ZERO(&set);
-    CPU_SET(static_cast<int>(cpu), &set);
-    if (sched_setaffinity(0, sizeof set, &set) != 0)
-      std::fprintf(stderr, "env_bench: warning: could not pin to CPU %lld\n", cpu);
-  }
+  if (cpu >= 0 && !amorph::pin_this_thread(static_cast<int>(cpu)))
+    std::fprintf(stderr, "env_bench: warning: could not pin to CPU %lld\n", cpu);
   const bool json = args.set("--json");
   if (!json)
     std::printf("%-22s %-20s %5s %17s %17s %9s %8s %10s\n", "morphology", "family", "limbs",

@@ -15,7 +15,8 @@
 
 #include <lcm/lcm-cpp.hpp>
 
-#include "amorph/node/policy_node.h"  // monotonic_ns, pin_this_thread, kDefaultLcmUrl
+#include "amorph/clock.h"
+#include "amorph/node/messages.h"  // kDefaultLcmUrl
 #include "args.h"
 #include "json.h"
 #include "percentiles.h"
@@ -61,7 +62,7 @@ int main(int argc, char** argv) {
   const double rate = args.number("--rate");
   if (args.failed()) return 2;
   if (bytes < 8 || bytes > 60000) return args.usage_error("--bytes must be in 8..60000");
-  if (cpu >= 0) amorph::node::pin_this_thread(static_cast<int>(cpu));
+  if (cpu >= 0) amorph::pin_this_thread(static_cast<int>(cpu));
   lcm::LCM lcm(args.str("--url"));
   if (!lcm.good()) {
     std::fprintf(stderr, "lcm_pingpong: LCM did not start on %s\n", args.str("--url").c_str());
@@ -80,7 +81,7 @@ int main(int argc, char** argv) {
   std::vector<double> rtt;
   rtt.reserve(static_cast<size_t>(count));
   const int64_t period = rate > 0 ? static_cast<int64_t>(1e9 / rate) : 0;
-  int64_t next = amorph::node::monotonic_ns();
+  int64_t next = amorph::monotonic_ns();
   long long lost = 0;
   pollfd fd{lcm.getFileno(), POLLIN, 0};
   for (long long i = 0; i < warmup + count; ++i) {
@@ -92,13 +93,13 @@ int main(int argc, char** argv) {
     p.expected = static_cast<uint64_t>(i) + 1;
     p.got = false;
     std::memcpy(msg.data(), &p.expected, sizeof p.expected);
-    const int64_t t0 = amorph::node::monotonic_ns();
+    const int64_t t0 = amorph::monotonic_ns();
     lcm.publish("AMORPH_BENCH_PING", msg.data(), static_cast<unsigned>(msg.size()));
     while (!p.got) {
       if (poll(&fd, 1, 100) <= 0) break;  // 100 ms: counted lost
       lcm.handle();
     }
-    const int64_t t1 = amorph::node::monotonic_ns();
+    const int64_t t1 = amorph::monotonic_ns();
     if (!p.got) ++lost;
     else if (i >= warmup) rtt.push_back((t1 - t0) * 1e-3);
   }

@@ -1,14 +1,12 @@
 // amorph bench: act() latency on a pinned thread, after warm-up, with percentiles and GFLOP/s.
 // Everything a case needs (session, tokens, actions, the timing array) is allocated before its
 // timed loop; the loop itself calls only act_batch and the vDSO clock.
-#include <sched.h>
-#include <time.h>
-
 #include <cstdio>
 #include <random>
 #include <string>
 #include <vector>
 
+#include "amorph/clock.h"
 #include "amorph/session.h"
 #include "args.h"
 #include "commands.h"
@@ -17,19 +15,6 @@
 
 namespace amorph::cli {
 namespace {
-
-double now_us() {
-  timespec ts;
-  clock_gettime(CLOCK_MONOTONIC, &ts);  // vDSO: no system call
-  return ts.tv_sec * 1e6 + ts.tv_nsec * 1e-3;
-}
-
-bool pin_to_cpu(int cpu) {
-  cpu_set_t set;
-  CPU_ZERO(&set);
-  CPU_SET(cpu, &set);
-  return sched_setaffinity(0, sizeof set, &set) == 0;
-}
 
 // Tokens in the range real robots produce (positions ~1, velocities ~1-10, one-hots, [0,1]).
 std::vector<float> bench_tokens(size_t count, uint32_t seed) {
@@ -51,10 +36,10 @@ struct Interruptions {
 Interruptions probe_interruptions(double seconds) {
   std::vector<double> gaps;
   gaps.reserve(200000);
-  const double start = now_us(), end = start + seconds * 1e6;
+  const double start = monotonic_us(), end = start + seconds * 1e6;
   double last = start, stolen = 0;
   while (last < end) {
-    const double t = now_us();
+    const double t = monotonic_us();
     if (t - last > 2.0 && gaps.size() < gaps.capacity()) {
       gaps.push_back(t - last);
       stolen += t - last;
@@ -127,7 +112,7 @@ int run_bench(int argc, char** argv) {
                  to_string(loaded.error));
     return 1;
   }
-  if (cpu >= 0 && !pin_to_cpu(static_cast<int>(cpu)))
+  if (cpu >= 0 && !pin_this_thread(static_cast<int>(cpu)))
     std::fprintf(stderr, "amorph bench: warning: could not pin to CPU %lld\n", cpu);
   const NetworkConfig& c = loaded.policy->config();
   const bool json = args.set("--json");
@@ -175,9 +160,9 @@ int run_bench(int argc, char** argv) {
     for (long long i = 0; i < warmup; ++i)
       s.session->act_batch(tokens.data(), limbs.data(), n_robots, actions.data());
     for (long long i = 0; i < calls; ++i) {
-      const double t0 = now_us();
+      const double t0 = monotonic_us();
       ActStatus st = s.session->act_batch(tokens.data(), limbs.data(), n_robots, actions.data());
-      times[i] = now_us() - t0;
+      times[i] = monotonic_us() - t0;
       if (st != ActStatus::kOk) {
         std::fprintf(stderr, "amorph bench: act failed: %s\n", to_string(st));
         return 1;

@@ -56,7 +56,7 @@ void print_stats(node::PolicyNode& n, double period_s, int64_t window_ns, const 
   std::fflush(stderr);
 }
 
-double monotonic_s() { return node::monotonic_ns() * 1e-9; }
+double monotonic_s() { return monotonic_ns() * 1e-9; }
 
 }  // namespace
 

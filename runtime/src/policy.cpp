@@ -64,8 +64,9 @@ std::string shape_string(const std::vector<uint32_t>& shape) {
   return s + ")";
 }
 
-// Range checks on the configuration; returns an empty string when it is valid.
-std::string check_config(const NetworkConfig& c) {
+}  // namespace
+
+std::string validate_config(const NetworkConfig& c) {
   auto bad = [](const char* field, long long value, const char* rule) {
     return std::string(field) + " = " + std::to_string(value) + ": " + rule;
   };
@@ -84,8 +85,6 @@ std::string check_config(const NetworkConfig& c) {
     return "layer_norm_eps must be a finite number > 0";
   return "";
 }
-
-}  // namespace
 
 // Builds a Policy from bytes already known to be a verified AMPH flatbuffer.
 struct PolicyLoader {
@@ -160,7 +159,7 @@ LoadResult PolicyLoader::load(const void* data, size_t size, const LoadOptions& 
   }
   c.output_scale = fc->output_scale();
   c.layer_norm_eps = fc->layer_norm_eps();
-  if (std::string why = check_config(c); !why.empty())
+  if (std::string why = validate_config(c); !why.empty())
     return fail(LoadError::kBadConfig, "bad network configuration: " + why);
 
   if (const fb::Metadata* m = root->metadata()) {

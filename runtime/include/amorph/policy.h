@@ -56,6 +56,11 @@ struct NetworkConfig {
   int64_t parameter_count() const;
 };
 
+// The range checks every loaded configuration passes (heads divide d_model, sizes in range,
+// finite scales, eps > 0): an empty string when valid, else what is wrong ("heads = 3: must divide
+// d_model"). Writers call it before they build a network.
+std::string validate_config(const NetworkConfig& config);
+
 struct PolicyMetadata {
   std::string role;                 // "actor" or "critic"
   std::vector<std::string> trained_on;

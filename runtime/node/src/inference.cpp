@@ -1,19 +1,10 @@
 #include "amorph/node/inference.h"
 
-#include <time.h>
-
 #include <cstring>
 
+#include "amorph/clock.h"
+
 namespace amorph::node {
-namespace {
-
-int64_t monotonic_ns() noexcept {
-  timespec ts;
-  clock_gettime(CLOCK_MONOTONIC, &ts);  // the vDSO: no system call
-  return static_cast<int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
-}
-
-}  // namespace
 
 SampleRing::SampleRing(size_t capacity_pow2) : buf_(capacity_pow2), mask_(capacity_pow2 - 1) {}
 

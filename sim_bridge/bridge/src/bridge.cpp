@@ -8,12 +8,11 @@
 
 #include <lcm/lcm-cpp.hpp>
 
-#include "amorph/node/policy_node.h"  // monotonic_ns, pin_this_thread
+#include "amorph/clock.h"
 
 namespace amorph::sim {
 
 using node::Drop;
-using node::monotonic_ns;
 
 struct SimBridge::Robot {
   std::unique_ptr<Env> env;
@@ -193,7 +192,7 @@ void SimBridge::announce() {
 }
 
 BridgeReport SimBridge::run(const std::atomic<bool>* stop) {
-  if (options_.cpu >= 0) node::pin_this_thread(options_.cpu);
+  if (options_.cpu >= 0) pin_this_thread(options_.cpu);
   const int64_t steps = std::llround(options_.rate_hz * options_.seconds);
   const int64_t period_ns = std::llround(1e9 / options_.rate_hz);
   const int64_t announce_ns = std::llround(options_.announce_period_s * 1e9);

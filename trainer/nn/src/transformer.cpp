@@ -33,23 +33,11 @@ const TensorSlot& TransformerModel::slot(std::string_view name) const {
 }
 
 std::string check_config(const NetworkConfig& c) {
-  auto bad = [](const char* field, long long value, const char* rule) {
-    return std::string(field) + " = " + std::to_string(value) + ": " + rule;
-  };
-  if (c.features_per_token < 1 || c.features_per_token > 1024)
-    return bad("features_per_token", c.features_per_token, "must be in 1..1024");
-  if (c.d_model < 1 || c.d_model > 4096) return bad("d_model", c.d_model, "must be in 1..4096");
-  if (c.heads < 1 || c.heads > c.d_model || c.d_model % c.heads != 0)
-    return bad("heads", c.heads, "must divide d_model");
-  if (c.ff_dim < 1 || c.ff_dim > 16384) return bad("ff_dim", c.ff_dim, "must be in 1..16384");
-  if (c.layers < 1 || c.layers > 64) return bad("layers", c.layers, "must be in 1..64");
-  if (c.outputs_per_token < 1 || c.outputs_per_token > 1024)
-    return bad("outputs_per_token", c.outputs_per_token, "must be in 1..1024");
-  if (!std::isfinite(c.encoder_scale)) return "encoder_scale is not finite";
-  if (!std::isfinite(c.output_scale) || c.output_scale == 0.0f)
+  if (std::string why = validate_config(c); !why.empty()) return why;
+  // Stricter than a loadable file: the trainer needs a layer to learn and divides by the scale.
+  if (c.layers < 1) return "layers = " + std::to_string(c.layers) + ": must be in 1..64";
+  if (c.output_scale == 0.0f)
     return "output_scale must be finite and nonzero (the tanh backward divides by it)";
-  if (!(c.layer_norm_eps > 0.0f) || !std::isfinite(c.layer_norm_eps))
-    return "layer_norm_eps must be a finite number > 0";
   return "";
 }
 

@@ -32,6 +32,7 @@
 #include "amorph/node/messages.h"
 #include "amorph/node/observation_board.h"
 #include "amorph/node/receiver.h"
+#include "amorph/clock.h"  // monotonic_ns, pin_this_thread
 #include "amorph/policy.h"
 
 namespace lcm {
@@ -112,10 +113,6 @@ class PolicyNode {
   std::atomic<uint64_t> publish_failures_{0};
 };
 
-// CLOCK_MONOTONIC in nanoseconds (the clock of every *_ns field in the node).
-int64_t monotonic_ns() noexcept;
-// Pins the calling thread to one CPU; false when the CPU is not available.
-bool pin_this_thread(int cpu) noexcept;
 // Makes the calling thread SCHED_FIFO at `priority` (1..99; needs root or CAP_SYS_NICE). Threads
 // it creates afterwards inherit the policy (LCM's internal receive thread included), so call it
 // before creating the LCM instance and the node. Returns "" or what failed.
