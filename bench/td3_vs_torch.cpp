@@ -15,6 +15,7 @@
 #include <thread>
 #include <vector>
 
+#include "amorph/clock.h"
 #include "amorph/nn/td3_update.h"
 #include "args.h"
 #include "json.h"
@@ -32,7 +33,7 @@ double clock_ms(clockid_t clock) {
   clock_gettime(clock, &ts);
   return ts.tv_sec * 1e3 + ts.tv_nsec * 1e-6;
 }
-double now_ms() { return clock_ms(CLOCK_MONOTONIC); }
+double now_ms() { return amorph::monotonic_ns() * 1e-6; }
 // CPU time of every thread of the process: on a shared machine it shows the work done, where
 // the wall clock also shows the time the scheduler gave to others.
 double cpu_ms() { return clock_ms(CLOCK_PROCESS_CPUTIME_ID); }
@@ -63,7 +64,7 @@ double parallel_capacity(int threads, const std::vector<int>& cpus) {
   const double t1 = now_ms();
   for (int i = 0; i < threads; ++i)
     workers.emplace_back([i, &cpus] {
-      if (!cpus.empty()) pin_current_thread(cpus[i % cpus.size()]);
+      if (!cpus.empty()) amorph::pin_this_thread(cpus[i % cpus.size()]);
       burn();
     });
   for (std::thread& w : workers) w.join();
@@ -102,7 +103,7 @@ int main(int argc, char** argv) {
   if (limbs < 1 || limbs > 64) return args.usage_error("--limbs must be in 1..64");
   if (pairs < 1 || warmup < 0) return args.usage_error("--pairs must be >= 1, --warmup >= 0");
   const std::vector<int> cpus(cpus_in.begin(), cpus_in.end());
-  if (!cpus.empty() && !pin_current_thread(cpus[0]))
+  if (!cpus.empty() && !amorph::pin_this_thread(cpus[0]))
     std::fprintf(stderr, "td3_vs_torch: warning: could not pin to CPU %d\n", cpus[0]);
 
   const int B = static_cast<int>(batch), L = static_cast<int>(limbs), S = 19, N = B * L;

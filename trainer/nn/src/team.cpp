@@ -1,7 +1,6 @@
 #include "amorph/nn/team.h"
 
-#include <pthread.h>
-#include <sched.h>
+#include "amorph/clock.h"
 
 #include <stdexcept>
 #include <string>
@@ -17,18 +16,11 @@ int checked_threads(int threads) {
 }
 }  // namespace
 
-bool pin_current_thread(int cpu) {
-  cpu_set_t set;
-  CPU_ZERO(&set);
-  CPU_SET(cpu, &set);
-  return pthread_setaffinity_np(pthread_self(), sizeof set, &set) == 0;
-}
-
 WorkerTeam::WorkerTeam(int threads, std::vector<int> cpus)
     : threads_(checked_threads(threads)), barrier_(threads) {
   for (int i = 1; i < threads_; ++i)
     workers_.emplace_back([this, i, cpu = cpus.empty() ? -1 : cpus[i % cpus.size()]] {
-      if (cpu >= 0) pin_current_thread(cpu);
+      if (cpu >= 0) pin_this_thread(cpu);
       worker(i);
     });
 }

@@ -22,7 +22,7 @@ namespace amorph::nn {
 class WorkerTeam {
  public:
   // threads >= 1 (throws std::invalid_argument otherwise). cpus: when not empty, worker i (i >= 1)
-  // is pinned to cpus[i % cpus.size()]; pin the calling thread yourself (pin_current_thread).
+  // is pinned to cpus[i % cpus.size()]; pin the calling thread yourself (amorph::pin_this_thread, amorph/clock.h).
   explicit WorkerTeam(int threads, std::vector<int> cpus = {});
   ~WorkerTeam();
   WorkerTeam(const WorkerTeam&) = delete;
@@ -55,8 +55,5 @@ class WorkerTeam {
   int running_ = 0;
   bool stop_ = false;
 };
-
-// Pins the calling thread to one CPU; false if the system refused.
-bool pin_current_thread(int cpu);
 
 }  // namespace amorph::nn
