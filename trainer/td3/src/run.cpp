@@ -148,6 +148,7 @@ RunResult run_training(const TrainConfig& config, const RunOptions& opt) {
                   sps, duration_text(std::max(0.0, eta)).c_str(),
                   time_bound ? " (time limit)" : "");
     std::string line = buf;
+    if (c.skipped_updates > 0) line += " " + std::to_string(c.skipped_updates) + " skipped |";
     for (int i = 0; i < n && i < static_cast<int>(trainer.last_round().envs.size()); ++i) {
       std::snprintf(buf, sizeof buf, " %s %.1f", trainer.env_names()[i].c_str(),
                     trainer.last_round().envs[i].first_return);
@@ -217,9 +218,8 @@ RunResult run_training(const TrainConfig& config, const RunOptions& opt) {
     const Trainer::Outcome out = trainer.advance(should_stop);
     if (out == Trainer::Outcome::kDiverged) {
       res.end = RunEnd::kDiverged;
-      res.message = "the actor produced a non-finite action in round " +
-                    std::to_string(trainer.last_round().round) +
-                    ": training diverged; the last checkpoint (step " +
+      res.message = "training diverged in round " + std::to_string(trainer.last_round().round) +
+                    " (" + trainer.divergence() + "); the last checkpoint (step " +
                     std::to_string(last_checkpoint) + ") is kept";
       res.counters = trainer.counters();
       res.seconds = since(t0);

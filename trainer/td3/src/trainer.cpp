@@ -243,11 +243,13 @@ bool Trainer::collect() {
         for (int l = 0; l < L; ++l) a[l] = static_cast<float>(action_rng_.uniform(-1.0, 1.0));
       } else if (!act(i, obs_[i].data(), a)) {
         diverged_ = true;
+        divergence_ = "the actor gave a non-finite action on " + config_.envs[i];
         return false;
       }
       const sim::StepResult res = env.step(a);
       if (res.status == sim::StepStatus::kNonFiniteAction) {
         diverged_ = true;
+        divergence_ = "a non-finite action reached " + config_.envs[i];
         return false;
       }
       const bool was_done = first_done[i];
@@ -328,7 +330,17 @@ Trainer::Outcome Trainer::advance(const std::function<bool()>& should_stop) {
       const nn::Td3Batch b{batch_.state.data(), batch_.action.data(),   batch_.reward.data(),
                            batch_.not_done.data(), batch_.next_state.data(), noise_.data(),
                            B, L};
-      const nn::Td3Report rep = learner_->iteration(b, update_it_);
+      nn::Td3Report rep;
+      try {
+        rep = learner_->iteration(b, update_it_);
+      } catch (const std::invalid_argument& e) {
+        // The learner checks batches for non-finite values before changing anything.
+        diverged_ = true;
+        divergence_ = "the learner refused a batch of " + config_.envs[update_env_] + ": " +
+                      e.what();
+        return Outcome::kDiverged;
+      }
+      if (rep.status != nn::Td3Status::kOk) ++counters_.skipped_updates;
       ++st.updates;
       ++counters_.updates;
       st.critic_loss_sum += rep.critic_loss;
@@ -466,6 +478,7 @@ bool Trainer::save(const std::string& path, std::string* error) const {
       w.bytes(b->run(r), static_cast<size_t>(b->run_records(r)) * b->floats_per_transition() *
                              sizeof(float));
   }
+  w.i64(counters_.skipped_updates);
   w.u32(kEndMarker);
   if (!w.commit()) {
     *error = w.error();
@@ -571,6 +584,8 @@ TrainError Trainer::read_state(const std::string& path, std::string* error) {
       return corrupt(e.what());
     }
   }
+  // Written by later versions of format 1 only: a file without it ends at the marker.
+  if (r.remaining() == sizeof(int64_t) + sizeof(uint32_t)) counters_.skipped_updates = r.i64();
   if (r.u32() != kEndMarker || !r.ok() || r.remaining() != 0)
     return corrupt("it does not end where its sections do");
   // Bring every env to the same point of its random stream: create() reset it once; replay the

@@ -29,7 +29,9 @@
 // paper networks); buffers grow with the data. Thread safety: one caller; the learner's worker
 // threads are internal. Errors: create/load return a message (unknown env, mixed token layouts,
 // unreadable or mismatched checkpoint) and no Trainer; advance() returns kDiverged when the
-// actor emits a non-finite action.
+// actor emits a non-finite action or the learner refuses a batch (divergence() says which).
+// A TD3 step whose gradient overflows is skipped by the learner and counted
+// (Counters::skipped_updates), not fatal.
 #pragma once
 
 #include <cstdint>
@@ -77,6 +79,7 @@ struct Counters {
   int64_t updates = 0;           // TD3 iterations
   int64_t transitions = 0;       // everything stored in any buffer
   int64_t episodes = 0;          // episodes started (resets), all envs
+  int64_t skipped_updates = 0;   // iterations the learner skipped (non-finite gradient norm)
 };
 
 // Why create() or load() gave no Trainer.
@@ -108,7 +111,8 @@ class Trainer {
   static TrainerResult create(const TrainConfig& config, int threads);
   // A Trainer continuing the checkpoint at `path`, which must have been written for the same
   // configuration (config_differences lists what differs). `threads` may differ from the
-  // original run's, at the price of float-rounding differences from there on.
+  // original run's; whether the bits then stay the same is the learner's property
+  // (td3_update.h: the same for thread counts up to its chunk count, 1 and 2 at batch 100).
   static TrainerResult load(const std::string& path, const TrainConfig& config, int threads);
 
   // Writes the complete state atomically (temporary file, fsync, rename). Call at a safe point,
@@ -118,7 +122,7 @@ class Trainer {
   enum class Outcome {
     kRoundDone,  // the round finished (collection and its updates); last_round() describes it
     kStopped,    // should_stop said stop at a safe point inside the round
-    kDiverged,   // the actor gave a non-finite action; the state is no longer usable
+    kDiverged,   // non-finite actions or data (divergence()); the state is no longer usable
   };
   // Runs the current round from wherever it stands to its end. should_stop (nullable) is asked
   // before every TD3 iteration, the first time right after the collection; true stops there.
@@ -142,6 +146,8 @@ class Trainer {
   double train_seconds() const { return train_seconds_; }
   // True while the next lockstep step will take random actions.
   bool random_phase() const;
+  // After kDiverged: what went wrong.
+  const std::string& divergence() const { return divergence_; }
 
   // The actor as a policy file (nn::export_policy) with this run's metadata.
   std::vector<uint8_t> export_actor(const std::string& created_utc,
@@ -177,6 +183,7 @@ class Trainer {
   int update_env_ = 0;      // inside kUpdating: the env being updated
   int64_t update_it_ = 0;   // and the next iteration's `it`
   bool diverged_ = false;
+  std::string divergence_;
   double train_seconds_ = 0;
 
   // Scratch, sized once.
