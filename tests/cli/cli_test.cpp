@@ -4,6 +4,8 @@
 
 #include <filesystem>
 #include <fstream>
+
+#include <unistd.h>
 #include <sstream>
 
 #include "amorph/session.h"
@@ -20,7 +22,9 @@ const std::string kAmorph = AMORPH_BINARY;
 class Cli : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    dir_ = new std::string(::testing::TempDir() + "/amorph_cli_test");
+    // One directory per process: ctest runs each test of this suite as its own process, in
+    // parallel, and each writes the suite's files.
+    dir_ = new std::string(::testing::TempDir() + "/amorph_cli_test_" + std::to_string(getpid()));
     std::filesystem::create_directories(*dir_);
     bytes_ = new std::vector<uint8_t>(
         amorph::testing::random_policy_bytes(amorph::testing::paper_actor_config(), 3));

@@ -6,6 +6,8 @@
 
 #include <cstdio>
 #include <fstream>
+
+#include <unistd.h>
 #include <string>
 
 #include "amorph/policy_writer.h"
@@ -20,7 +22,7 @@ using testing::run_command;
 const std::string kAmorph = AMORPH_BINARY;
 
 std::string temp_path(const std::string& name) {
-  return ::testing::TempDir() + "amorph_env_cli_" + name;
+  return ::testing::TempDir() + "amorph_env_cli_" + std::to_string(getpid()) + "_" + name;
 }
 
 std::string read_file(const std::string& path) {
