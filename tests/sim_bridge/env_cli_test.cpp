@@ -3,11 +3,10 @@
 // (rewards sum to the printed returns, resets follow every done), deterministic for a seed, and
 // a policy with the wrong token size is refused with a message.
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <cstdio>
 #include <fstream>
-
-#include <unistd.h>
 #include <string>
 
 #include "amorph/policy_writer.h"
