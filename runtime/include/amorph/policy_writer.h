@@ -28,8 +28,8 @@ std::vector<TensorData> expected_tensors(const NetworkConfig& config);
 std::vector<uint8_t> serialize_policy(const NetworkConfig& config, const PolicyMetadata& metadata,
                                       const std::vector<TensorData>& tensors);
 
-// Writes serialize_policy's bytes atomically (a temporary file, then rename). Returns false and
-// fills `error` on failure.
+// Writes serialize_policy's bytes atomically and durably (temporary file, fsync, rename,
+// fsync of the directory). Returns false and fills `error` on failure.
 bool write_policy_file(const std::string& path, const std::vector<uint8_t>& bytes,
                        std::string* error);
 

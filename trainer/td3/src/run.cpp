@@ -11,6 +11,7 @@
 #include <filesystem>
 
 #include "amorph/policy.h"
+#include "amorph/policy_writer.h"
 #include "amorph/trainer/evaluate.h"
 #include "amorph/trainer/metrics.h"
 #include "binary_io.h"
@@ -124,7 +125,7 @@ RunResult run_training(const TrainConfig& config, const RunOptions& opt) {
   auto write_outputs = [&](bool with_state) -> bool {
     const std::vector<uint8_t> policy = trainer.export_actor(utc_now(), opt.program_version);
     const std::string svg = learning_curve_svg(metrics.rows(), &evals.rows(), title);
-    if (!io::write_file_atomic(policy_path(opt.out_dir), policy.data(), policy.size(), &error) ||
+    if (!write_policy_file(policy_path(opt.out_dir), policy, &error) ||
         !io::write_file_atomic(curve_path(opt.out_dir), svg.data(), svg.size(), &error))
       return false;
     return !with_state || trainer.save(ckpt, &error);
