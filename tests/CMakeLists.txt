@@ -10,6 +10,7 @@ function(amorph_test name)
   target_link_libraries(${name} PRIVATE ${T_LIBS} GTest::gtest_main)
   target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/tests ${PROJECT_SOURCE_DIR})
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600 LABELS "${T_LABEL}")
+  set_property(GLOBAL APPEND PROPERTY AMORPH_TESTS_${T_LABEL} ${name})
 endfunction()
 
 # A part's tests are added only when that part is built (the RealtimeSanitizer build has the
@@ -26,3 +27,12 @@ endif()
 if(TARGET amorph_node)
   add_subdirectory(lcm)
 endif()
+
+# tests_<label>: builds every test executable of one label, e.g.
+# `cmake --build build-rtsan --target tests_runtime tests_realtime`.
+foreach(label IN ITEMS runtime realtime tools cli sim_bridge trainer lcm)
+  get_property(_tests GLOBAL PROPERTY AMORPH_TESTS_${label})
+  if(_tests)
+    add_custom_target(tests_${label} DEPENDS ${_tests})
+  endif()
+endforeach()

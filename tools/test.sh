@@ -2,17 +2,18 @@
 # The test command (README quick start, .ci/run): set up, build, run every test.
 #   1. installs missing Debian packages (tools/setup.sh);
 #   2. builds build/ and runs its ctest suite (unit, parity with PyTorch, CLI, LCM in a namespace);
-#   3. builds build-rtsan/ (runtime only, clang-22 -fsanitize=realtime) and runs its tests.
+#   3. builds build-rtsan/ (clang-22 -fsanitize=realtime) and runs the tests that put the
+#      real-time code under the sanitizer: the runtime's (Session::act, every kernel set), the
+#      policy node's inference step and the MuJoCo env's step (labels runtime, realtime).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 jobs=$(nproc 2>/dev/null || echo 2)
 tools/setup.sh
 tools/build.sh
 (cd build && ctest --output-on-failure -j "$jobs" --timeout 900)
-echo "== RealtimeSanitizer build (runtime tests) =="
+echo "== RealtimeSanitizer build (runtime, policy node, env) =="
 cmake -S . -B build-rtsan -G Ninja -DCMAKE_BUILD_TYPE=Release -DCMAKE_CXX_COMPILER=clang++-22 \
-  -DAMORPH_RTSAN=ON -DAMORPH_BUILD_SIM=OFF -DAMORPH_BUILD_TRAINER=OFF -DAMORPH_BUILD_LCM=OFF \
-  -DAMORPH_BUILD_BENCH=OFF >/dev/null
-cmake --build build-rtsan -j "$jobs"
-(cd build-rtsan && ctest --output-on-failure -j "$jobs" -L runtime --timeout 900)
+  -DAMORPH_RTSAN=ON -DAMORPH_BUILD_TRAINER=OFF -DAMORPH_BUILD_BENCH=OFF >/dev/null
+cmake --build build-rtsan -j "$jobs" --target tests_runtime tests_realtime
+(cd build-rtsan && ctest --output-on-failure -j "$jobs" -L "runtime|realtime" --timeout 900)
 echo "all tests passed"

@@ -14,3 +14,8 @@ if(TARGET amorph_bridge)
   target_compile_definitions(lcm_processes_test PRIVATE AMORPH_TEST_SIM=1)
   amorph_test(lcm_bridge_test LABEL lcm SOURCES bridge_test.cpp LIBS amorph_bridge)
 endif()
+
+# The RealtimeSanitizer build: the inference step under [[clang::nonblocking]] enforcement.
+if(AMORPH_RTSAN AND TARGET amorph_node)
+  amorph_test(lcm_node_realtime_test LABEL realtime SOURCES node_realtime_test.cpp LIBS amorph_node)
+endif()

@@ -24,3 +24,8 @@ if(TARGET amorph_morphology AND TARGET amorph)
            COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/morphology_cli_test.sh $<TARGET_FILE:amorph>)
   set_tests_properties(sim_morphology_cli_test PROPERTIES LABELS sim_bridge TIMEOUT 60)
 endif()
+
+# The RealtimeSanitizer build: Env::step / observe / reset under [[clang::nonblocking]] enforcement.
+if(AMORPH_RTSAN AND TARGET amorph_sim)
+  amorph_test(sim_env_realtime_test LABEL realtime SOURCES env_realtime_test.cpp LIBS amorph_sim)
+endif()

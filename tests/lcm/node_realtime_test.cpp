@@ -1,0 +1,52 @@
+// Built only in the RealtimeSanitizer build (-DAMORPH_RTSAN=ON, clang-22 -fsanitize=realtime):
+// the policy node's inference step (gather from the board, one act_batch, encode every action)
+// and the board hand-off carry [[clang::nonblocking]], so the sanitizer aborts the process if
+// they allocate, lock or make a system call. Passes only if none of that happens, for every limb
+// count and mixed batches. (tests/runtime/realtime_sanitizer_test.cpp proves the sanitizer is
+// live in this build.)
+#include <gtest/gtest.h>
+
+#include "amorph/node/inference.h"
+#include "amorph/node/receiver.h"
+#include "support/random_policy.h"
+
+namespace amorph::node {
+namespace {
+
+constexpr int kF = 19, kMaxLimbs = 32, kRobots = 6;
+
+std::vector<uint8_t> observation(int32_t robot, int64_t seq, int n_limbs) {
+  amorph_lcm::observation_t m{};
+  m.n_limbs = n_limbs;
+  m.features_per_limb = kF;
+  m.n_tokens = n_limbs * kF;
+  m.tokens = amorph::testing::random_tokens(n_limbs, kF, static_cast<uint32_t>(seq * 31 + robot));
+  m.robot_id = robot;
+  m.sequence = seq;
+  std::vector<uint8_t> b(static_cast<size_t>(m.getEncodedSize()));
+  m.encode(b.data(), 0, static_cast<int>(b.size()));
+  return b;
+}
+
+TEST(NodeRealtime, InferenceStepIsNonblockingForEveryBatch) {
+  auto bytes = amorph::testing::random_policy_bytes(amorph::testing::paper_actor_config(), 4);
+  auto policy = Policy::load_buffer(bytes.data(), bytes.size()).policy;
+  ASSERT_TRUE(policy);
+  ObservationBoard board(kRobots, kMaxLimbs, kF);
+  ObservationReceiver receiver(&board, ObservationLimits{kF, kMaxLimbs});
+  auto inference = InferenceStep::create(policy, &board);
+  ASSERT_TRUE(inference.ok()) << inference.error;
+  int64_t seq = 1;
+  for (int n = 1; n <= kMaxLimbs; ++n, ++seq) {
+    for (int r = 0; r < kRobots; ++r) {
+      auto m = observation(r, seq, 1 + (n - 1 + 7 * r) % kMaxLimbs);  // mixed bodies
+      ASSERT_EQ(receiver.on_observation(m.data(), m.size(), seq), Drop::kNone);
+    }
+    ASSERT_EQ(inference.step->step(), kRobots);
+    ASSERT_EQ(inference.step->step(), 0);  // nothing waiting
+  }
+  EXPECT_EQ(inference.step->answered(), static_cast<uint64_t>(kRobots * kMaxLimbs));
+}
+
+}  // namespace
+}  // namespace amorph::node
