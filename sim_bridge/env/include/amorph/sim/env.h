@@ -19,10 +19,10 @@
 // Determinism: the same morphology, seed, options and actions give the same trajectory bit for
 // bit (the env's own Rng, rng.h; MuJoCo is deterministic on one machine).
 // Cost: create() compiles the MJCF (milliseconds, allocates). reset/step/observe/healthy allocate
-// nothing (tests/sim_bridge/env_no_alloc_test.cpp) and take no locks; the only system calls are
-// MuJoCo's default warning handler's, which prints when the simulation goes unstable
-// (StepStatus::kUnstable). The RealtimeSanitizer build does not cover sim_bridge (no MuJoCo
-// there), so the lock / system-call half rests on reading MuJoCo's step, not on a test.
+// nothing (tests/sim_bridge/env_no_alloc_test.cpp) and take no locks and make no system calls
+// (tests/sim_bridge/env_realtime_test.cpp under RealtimeSanitizer, MuJoCo's mj_step included,
+// one body per family), except MuJoCo's default warning handler, which prints when the
+// simulation goes unstable (StepStatus::kUnstable).
 // A step costs ~25 us (cheetah, Euler) to ~175 us (13-limb NerveNet, RK4); observe() ~1 us.
 // Thread safety: one Env per thread; independent Envs may run in parallel.
 // Errors: create() checks the MJCF and returns a message naming the body, joint or actuator at
