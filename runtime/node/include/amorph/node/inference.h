@@ -4,7 +4,8 @@
 // preallocated buffers, ready to publish.
 //
 // Real-time contract: after create(), step() allocates nothing, takes no lock and makes no system
-// call (clock_gettime is the vDSO); tests/lcm/node_no_alloc_test.cpp counts. Publishing the
+// call (clock_gettime is the vDSO): tests/lcm/node_no_alloc_test.cpp counts allocations, and
+// tests/lcm/node_realtime_test.cpp runs it under RealtimeSanitizer. Publishing the
 // encoded bytes is the caller's, outside step(): that is where LCM (a sendmsg under LCM's mutex)
 // takes over.
 //
