@@ -6,7 +6,10 @@
 
 #include <atomic>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
+#include <fstream>
+#include <optional>
 #include <sstream>
 #include <thread>
 
@@ -64,6 +67,30 @@ void field_json(Json& j, const trainer::ConfigField& f) {
   }
 }
 
+// The run section of DIR/config.json, which this command writes when a run starts: flat
+// "key":number pairs. A resume reads its schedule back from it, so that `--resume` alone keeps
+// the checkpoints and evaluations the run was started with.
+std::optional<long long> stored_run_option(const std::string& config_json, const std::string& key) {
+  const size_t run = config_json.find("\"run\":{");
+  if (run == std::string::npos) return std::nullopt;
+  const size_t end = config_json.find('}', run);
+  const std::string quoted = "\"" + key + "\":";
+  const size_t at = config_json.find(quoted, run);
+  if (at == std::string::npos || at > end) return std::nullopt;
+  const char* begin = config_json.c_str() + at + quoted.size();
+  char* stop = nullptr;
+  const long long value = std::strtoll(begin, &stop, 10);
+  if (stop == begin) return std::nullopt;
+  return value;
+}
+
+std::string read_text_file(const std::string& path) {
+  std::ifstream in(path);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
 }  // namespace
 
 int run_train(int argc, char** argv) {
@@ -78,8 +105,9 @@ int run_train(int argc, char** argv) {
       "the round whose total reaches --steps; Ctrl-C (SIGINT/SIGTERM) or --max-minutes stops it\n"
       "at the next safe point with a clean checkpoint (exit status 130 after a signal).\n"
       "--resume continues DIR's run from its checkpoint, with its configuration (options given\n"
-      "must agree with it); N steps straight and N/2 + --resume to N give the same weights bit\n"
-      "for bit with the same --threads. docs/training.md explains every option.");
+      "must agree with it) and its --threads, --checkpoint-every, --eval-every and\n"
+      "--eval-episodes unless given again; N steps straight and N/2 + --resume to N give the\n"
+      "same weights bit for bit with the same --threads. docs/training.md explains every option.");
   args.option("--suite", "NAME", "train on a suite's training morphologies (amorph morphologies)");
   args.option("--envs", "A,B,...", "train on these morphologies (';' apart if names hold commas)");
   args.option("--steps", "N", "total env steps to reach (the reference's max_timesteps)", "", true);
@@ -101,11 +129,20 @@ int run_train(int argc, char** argv) {
     args.option(dashed(f.key), is_bool ? "0|1" : "V", f.help + " (paper: " + f.value + ")");
   }
   if (!args.parse(argc, argv)) return args.exit_code();
+  const bool resume = args.set("--resume");
+  const std::string out = args.str("--out");
+  // A resume keeps the run's own schedule and thread count unless they are given again.
+  const std::string stored_json = resume ? read_text_file(out + "/config.json") : std::string();
+  auto schedule = [&](const char* option, const char* key) {
+    const long long given = args.integer(option);
+    if (args.has(option)) return given;
+    return stored_run_option(stored_json, key).value_or(given);
+  };
   const long long steps = args.integer("--steps");
-  const long long threads = args.integer("--threads");
-  const long long checkpoint_every = args.integer("--checkpoint-every");
-  const long long eval_every = args.integer("--eval-every");
-  const long long eval_episodes = args.integer("--eval-episodes");
+  const long long threads = schedule("--threads", "threads");
+  const long long checkpoint_every = schedule("--checkpoint-every", "checkpoint_every");
+  const long long eval_every = schedule("--eval-every", "eval_every");
+  const long long eval_episodes = schedule("--eval-episodes", "eval_episodes");
   const double max_minutes = args.number("--max-minutes");
   const double progress_seconds = args.number("--progress-seconds");
   if (args.failed()) return 2;
@@ -116,8 +153,6 @@ int run_train(int argc, char** argv) {
                             "--eval-episodes >= 1");
   if (args.has("--suite") && args.has("--envs"))
     return args.usage_error("give one of --suite and --envs, not both");
-  const bool resume = args.set("--resume");
-  const std::string out = args.str("--out");
 
   // The starting configuration: a resumed run's own (options given may only repeat it), else
   // the preset. With --config on a resume the preset is compared instead, so that a different

@@ -3,6 +3,7 @@
 // or suite, --resume without a checkpoint or with another configuration), and eval's numbers.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -95,6 +96,33 @@ TEST(Td3Cli, SigintWritesACleanCheckpointThatResumeContinues) {
   TrainerResult u = Trainer::load(checkpoint_path(dir), c, 1);
   ASSERT_TRUE(u.ok()) << u.message;
   EXPECT_GE(u.trainer->counters().total_steps, steps + 50);
+  std::filesystem::remove_all(dir);
+}
+
+// A resume without the schedule options keeps the run's: evaluations go on at the same
+// interval, and config.json says so. Given again, they win.
+TEST(Td3Cli, ResumeKeepsTheRunsScheduleUnlessGivenAgain) {
+  const std::string dir = testing::fresh_dir("schedule");
+  auto r = run_command(kAmorph + " train --envs walker_2_main --steps 60 --out " + dir + kTiny +
+                       " --eval-every 30 --eval-episodes 2 --checkpoint-every 40");
+  ASSERT_EQ(r.status, 0) << r.output;
+  auto eval_rows = [&] {
+    const std::string csv = slurp(dir + "/eval.csv");
+    return std::count(csv.begin(), csv.end(), '\n');
+  };
+  const auto rows_before = eval_rows();
+  ASSERT_GE(rows_before, 2);  // the header and at least one evaluation
+  r = run_command(kAmorph + " train --resume --out " + dir + " --steps 150 --quiet");
+  ASSERT_EQ(r.status, 0) << r.output;
+  EXPECT_GE(eval_rows(), rows_before + 2) << slurp(dir + "/eval.csv");
+  std::string config = slurp(dir + "/config.json");
+  EXPECT_NE(config.find("\"eval_every\":30,\"eval_episodes\":2"), std::string::npos) << config;
+  EXPECT_NE(config.find("\"checkpoint_every\":40"), std::string::npos) << config;
+  EXPECT_NE(config.find("\"threads\":1"), std::string::npos) << config;
+  r = run_command(kAmorph + " train --resume --out " + dir + " --steps 160 --quiet --eval-every 0");
+  ASSERT_EQ(r.status, 0) << r.output;
+  config = slurp(dir + "/config.json");
+  EXPECT_NE(config.find("\"eval_every\":0"), std::string::npos) << config;
   std::filesystem::remove_all(dir);
 }
 
