@@ -43,9 +43,9 @@ if(TARGET amorph_bridge)
   target_compile_definitions(amorph PRIVATE AMORPH_HAVE_BRIDGE=1)
 endif()
 
-# trainer/td3: amorph train, amorph eval.
+# trainer/td3: amorph train, amorph eval, amorph curves.
 if(TARGET amorph_trainer)
-  target_sources(amorph PRIVATE cmd_train.cpp cmd_eval.cpp)
+  target_sources(amorph PRIVATE cmd_train.cpp cmd_eval.cpp cmd_curves.cpp)
   target_link_libraries(amorph PRIVATE amorph_trainer)
   target_compile_definitions(amorph PRIVATE AMORPH_HAVE_TRAINER=1)
 endif()

@@ -31,6 +31,7 @@ int run_render(int argc, char** argv);
 #ifdef AMORPH_HAVE_TRAINER
 int run_train(int argc, char** argv);  // cmd_train.cpp: TD3 over many morphologies
 int run_eval(int argc, char** argv);   // cmd_eval.cpp: the deterministic policy on episodes
+int run_curves(int argc, char** argv);  // cmd_curves.cpp: runs compared against wall-clock time
 #endif
 
 }  // namespace amorph::cli

@@ -34,6 +34,7 @@ const Command kCommands[] = {
     {"train", "train one policy on many morphologies with TD3 (AMORPHEUS)", run_train},
     {"eval", "a policy's mean return and standard error per morphology (deterministic)",
      run_eval},
+    {"curves", "several training runs in one picture, against wall-clock minutes", run_curves},
 #endif
 };
 

@@ -123,6 +123,18 @@ TEST(Td3Cli, ResumeKeepsTheRunsScheduleUnlessGivenAgain) {
   ASSERT_EQ(r.status, 0) << r.output;
   config = slurp(dir + "/config.json");
   EXPECT_NE(config.find("\"eval_every\":0"), std::string::npos) << config;
+
+  // amorph curves draws the run (and reports a missing one by name).
+  r = run_command(kAmorph + " curves --runs " + dir + " --labels tiny --out " + dir +
+                  "/runs.svg --json");
+  ASSERT_EQ(r.status, 0) << r.output;
+  EXPECT_NE(r.output.find("\"label\":\"tiny\""), std::string::npos) << r.output;
+  EXPECT_NE(slurp(dir + "/runs.svg").find("<title>tiny: "), std::string::npos);
+  r = run_command(kAmorph + " curves --runs " + dir + "," + dir + "/gone --out " + dir + "/x.svg");
+  EXPECT_EQ(r.status, 1) << r.output;
+  EXPECT_NE(r.output.find("gone/metrics.csv"), std::string::npos) << r.output;
+  r = run_command(kAmorph + " curves --runs " + dir + " --labels a,b --out " + dir + "/x.svg");
+  EXPECT_EQ(r.status, 2) << r.output;
   std::filesystem::remove_all(dir);
 }
 

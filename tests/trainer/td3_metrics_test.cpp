@@ -1,6 +1,7 @@
 // Metrics files and the learning-curve picture: CSV rows round-trip (names with commas
 // quoted), a resumed run trims rows after its checkpoint, the Hann smoothing matches a hand
-// computation, and the SVG has one curve and legend entry per env and well-formed axes.
+// computation, the SVG has one curve and legend entry per env and well-formed axes, and the
+// runs-against-wall-clock picture averages each run's evaluations over its envs.
 #include <gtest/gtest.h>
 
 #include <filesystem>
@@ -114,6 +115,62 @@ TEST(Td3Metrics, LearningCurveHasACurveAndLegendPerEnv) {
   const std::string empty = learning_curve_svg({}, nullptr, "empty");
   EXPECT_NE(empty.find("no rounds yet"), std::string::npos);
   EXPECT_EQ(empty.find("nan"), std::string::npos);
+}
+
+TEST(Td3Metrics, ReadCsvReadsWhatTheLogWroteAndNamesBadLines) {
+  const std::string dir = testing::fresh_dir("readcsv");
+  const std::string path = dir + "/eval.csv";
+  std::string error;
+  {
+    EvalLog log;
+    ASSERT_TRUE(log.open(path, false, 0, &error)) << error;
+    ASSERT_TRUE(log.append({{7, 700, "a", 5, 12.5, 0.5, 100}}, &error)) << error;
+  }
+  std::vector<EvalRow> rows;
+  ASSERT_TRUE(read_csv(path, &rows, &error)) << error;
+  ASSERT_EQ(rows.size(), 1u);
+  EXPECT_EQ(rows[0].round, 7);
+  EXPECT_DOUBLE_EQ(rows[0].mean_return, 12.5);
+  // A damaged line in the middle is named; a missing file too.
+  { std::ofstream(path, std::ios::app) << "8,800,a,5,zz,1,1\n9,900,a,5,1,1,1\n"; }
+  EXPECT_FALSE(read_csv(path, &rows, &error));
+  EXPECT_NE(error.find(":3:"), std::string::npos) << error;
+  EXPECT_FALSE(read_csv(dir + "/none.csv", &rows, &error));
+  EXPECT_NE(error.find("none.csv"), std::string::npos) << error;
+  std::filesystem::remove_all(dir);
+}
+
+TEST(Td3Metrics, RunsComparisonAveragesEvalsOverEnvsAgainstWallMinutes) {
+  // Run "fast": round 2 ends at 120 s, its two envs evaluate to 100 +- 3 and 300 +- 4.
+  RunLogs fast{"fast", {row(1, "a", 0), row(1, "b", 0), row(2, "a", 0), row(2, "b", 0)}, {}};
+  fast.metrics[2].wall_time = fast.metrics[3].wall_time = 120;
+  fast.evals = {{2, 200, "a", 5, 100, 3, 10}, {2, 200, "b", 5, 300, 4, 10}};
+  RunLogs slow{"slow", {row(1, "a", 0)}, {{1, 100, "a", 5, 50, 1, 10}}};
+  slow.metrics[0].wall_time = 30;
+  const std::vector<RunCurvePoint> p = run_eval_curve(fast);
+  ASSERT_EQ(p.size(), 1u);
+  EXPECT_EQ(p[0].round, 2);
+  EXPECT_DOUBLE_EQ(p[0].wall_minutes, 2.0);
+  EXPECT_DOUBLE_EQ(p[0].mean_return, 200.0);
+  EXPECT_DOUBLE_EQ(p[0].stderr_return, 2.5);  // sqrt(3² + 4²) / 2
+  EXPECT_EQ(p[0].envs, 2);
+  const std::string svg = runs_comparison_svg({fast, slow}, "configs");
+  auto count = [&](const std::string& what) {
+    size_t n = 0;
+    for (size_t q = svg.find(what); q != std::string::npos; q = svg.find(what, q + 1)) ++n;
+    return n;
+  };
+  EXPECT_EQ(count("<polyline"), 2u);
+  EXPECT_EQ(count("<circle"), 2u);
+  EXPECT_NE(svg.find("<title>fast: 200.0 +- 2.5 at 2.0 min (step 200)</title>"),
+            std::string::npos) << svg;
+  EXPECT_NE(svg.find("<title>slow: 50.0 +- 1.0 at 0.5 min (step 100)</title>"),
+            std::string::npos);
+  EXPECT_NE(svg.find("training wall-clock minutes"), std::string::npos);
+  EXPECT_EQ(svg.find("nan"), std::string::npos);
+  // Runs without evaluations still give a valid picture that says why it is empty.
+  const std::string empty = runs_comparison_svg({RunLogs{"none", {row(1, "a", 0)}, {}}}, "e");
+  EXPECT_NE(empty.find("--eval-every"), std::string::npos);
 }
 
 }  // namespace

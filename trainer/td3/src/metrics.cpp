@@ -128,35 +128,53 @@ bool parse_csv_line(const std::string& line, EvalRow* r) {
 }
 
 template <typename Row>
+bool read_csv(const std::string& path, std::vector<Row>* rows, std::string* error) {
+  rows->clear();
+  std::ifstream in(path);
+  if (!in) {
+    *error = "cannot read " + path + ": " + std::strerror(errno);
+    return false;
+  }
+  const std::string header = csv_header(static_cast<const Row*>(nullptr));
+  std::string line;
+  if (!std::getline(in, line) || line != header) {
+    *error = path + " is not this kind of CSV (its header differs)";
+    return false;
+  }
+  int number = 1;
+  while (std::getline(in, line)) {
+    ++number;
+    if (line.empty()) continue;
+    Row row;
+    if (!parse_csv_line(line, &row)) {
+      // A line cut short by a crash can only be the last one; anything else is damage.
+      if (in.peek() == EOF) break;
+      *error = path + ":" + std::to_string(number) + ": not a row of this CSV";
+      return false;
+    }
+    rows->push_back(row);
+  }
+  return true;
+}
+
+template bool read_csv(const std::string&, std::vector<MetricsRow>*, std::string*);
+template bool read_csv(const std::string&, std::vector<EvalRow>*, std::string*);
+
+template <typename Row>
 bool CsvLog<Row>::open(const std::string& path, bool resume, int64_t keep_rounds,
                        std::string* error) {
   path_ = path;
   rows_.clear();
-  const std::string header = csv_header(static_cast<const Row*>(nullptr));
-  if (resume) {
-    std::ifstream in(path);
-    if (in) {
-      std::string line;
-      if (!std::getline(in, line) || line != header) {
-        *error = path + " is not this run's CSV (its header differs); move it away to resume";
-        return false;
-      }
-      int number = 1;
-      while (std::getline(in, line)) {
-        ++number;
-        if (line.empty()) continue;
-        Row row;
-        if (!parse_csv_line(line, &row)) {
-          // A line cut short by a crash can only be the last one; anything else is damage.
-          if (in.peek() == EOF) break;
-          *error = path + ":" + std::to_string(number) + ": not a row of this CSV";
-          return false;
-        }
-        if (row.round <= keep_rounds) rows_.push_back(row);
-      }
+  if (resume && std::ifstream(path)) {
+    std::vector<Row> stored;
+    if (!read_csv(path, &stored, error)) {
+      *error += "; move it away to resume";
+      return false;
     }
+    for (const Row& row : stored)
+      if (row.round <= keep_rounds) rows_.push_back(row);
   }
-  std::string text = header + "\n";
+  std::string text = csv_header(static_cast<const Row*>(nullptr)) + "\n";
   for (const Row& r : rows_) text += csv_line(r) + "\n";
   return io::write_file_atomic(path, text.data(), text.size(), error);
 }
@@ -236,6 +254,149 @@ std::string xml_escape(const std::string& s) {
 const char* const kPalette[] = {"#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd",
                                 "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22", "#17becf"};
 
+
+// The frame every picture here shares: a plot area with nice ticks and a grid, axis labels, a
+// title and a legend column on the right. Ranges are rounded out to whole ticks.
+class PlotFrame {
+ public:
+  PlotFrame(double x_max, double y_min, double y_max) {
+    if (y_max - y_min < 1e-9) {
+      y_min -= 1;
+      y_max += 1;
+    }
+    y_step_ = nice_step(y_max - y_min, 6);
+    y_min_ = std::floor(y_min / y_step_) * y_step_;
+    y_max_ = std::ceil(y_max / y_step_) * y_step_;
+    x_step_ = nice_step(std::max(x_max, 1e-9), 6);
+    x_max_ = std::ceil(std::max(x_max, 1e-9) / x_step_) * x_step_;
+  }
+  double px(double x) const { return kLeft + width() * x / x_max_; }
+  double py(double y) const {
+    return kTop + height() * (1 - (y - y_min_) / (y_max_ - y_min_));
+  }
+
+  // The SVG header, title, grid, ticks, box and axis labels.
+  void begin(std::ostringstream& o, const std::string& title, const std::string& x_label,
+             const std::string& y_label) const {
+    char buf[320];
+    o << "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n"
+      << "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" << kWidth << "\" height=\""
+      << kHeight << "\" viewBox=\"0 0 " << kWidth << " " << kHeight
+      << "\" font-family=\"sans-serif\" font-size=\"12\">\n"
+      << "<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n"
+      << "<text x=\"" << kLeft + width() / 2 << "\" y=\"28\" text-anchor=\"middle\" "
+      << "font-size=\"15\">" << xml_escape(title) << "</text>\n";
+    for (double y = y_min_; y <= y_max_ + y_step_ / 2; y += y_step_) {
+      std::snprintf(buf, sizeof buf,
+                    "<line x1=\"%.1f\" y1=\"%.1f\" x2=\"%.1f\" y2=\"%.1f\" stroke=\"#e5e5e5\"/>"
+                    "<text x=\"%.1f\" y=\"%.1f\" text-anchor=\"end\">%s</text>\n",
+                    kLeft, py(y), kLeft + width(), py(y), kLeft - 6, py(y) + 4,
+                    tick_label(std::abs(y) < y_step_ * 1e-6 ? 0 : y, y_step_).c_str());
+      o << buf;
+    }
+    for (double x = 0; x <= x_max_ + x_step_ / 2; x += x_step_) {
+      std::snprintf(buf, sizeof buf,
+                    "<line x1=\"%.1f\" y1=\"%.1f\" x2=\"%.1f\" y2=\"%.1f\" stroke=\"#e5e5e5\"/>"
+                    "<text x=\"%.1f\" y=\"%.1f\" text-anchor=\"middle\">%s</text>\n",
+                    px(x), kTop, px(x), kTop + height(), px(x), kTop + height() + 18,
+                    tick_label(x, x_step_).c_str());
+      o << buf;
+    }
+    std::snprintf(buf, sizeof buf,
+                  "<rect x=\"%.1f\" y=\"%.1f\" width=\"%.1f\" height=\"%.1f\" fill=\"none\" "
+                  "stroke=\"black\"/>\n",
+                  kLeft, kTop, width(), height());
+    o << buf;
+    std::snprintf(buf, sizeof buf, "<text x=\"%.1f\" y=\"%.1f\" text-anchor=\"middle\">",
+                  kLeft + width() / 2, kHeight - 18);
+    o << buf << xml_escape(x_label) << "</text>\n";
+    std::snprintf(buf, sizeof buf,
+                  "<text x=\"20\" y=\"%.1f\" text-anchor=\"middle\" "
+                  "transform=\"rotate(-90 20 %.1f)\">",
+                  kTop + height() / 2, kTop + height() / 2);
+    o << buf << xml_escape(y_label) << "</text>\n";
+  }
+
+  // A polyline through (xs[i], ys[i]); `extra` adds attributes (opacity, width).
+  void polyline(std::ostringstream& o, const std::vector<double>& xs,
+                const std::vector<double>& ys, const char* colour, const char* extra) const {
+    char buf[48];
+    o << "<polyline fill=\"none\" stroke=\"" << colour << "\" " << extra << " points=\"";
+    for (size_t i = 0; i < xs.size() && i < ys.size(); ++i) {
+      std::snprintf(buf, sizeof buf, "%.1f,%.1f ", px(xs[i]), py(ys[i]));
+      o << buf;
+    }
+    o << "\"/>\n";
+  }
+
+  // A dot with an error bar of +-err; `tooltip` becomes its <title> (shown on hover).
+  void dot(std::ostringstream& o, double x, double y, double err, const char* colour,
+           const std::string& tooltip) const {
+    char buf[320];
+    std::snprintf(buf, sizeof buf,
+                  "<line x1=\"%.1f\" y1=\"%.1f\" x2=\"%.1f\" y2=\"%.1f\" stroke=\"%s\"/>"
+                  "<circle cx=\"%.1f\" cy=\"%.1f\" r=\"3.5\" fill=\"white\" stroke=\"%s\" "
+                  "stroke-width=\"1.5\"><title>",
+                  px(x), py(y - err), px(x), py(y + err), colour, px(x), py(y), colour);
+    o << buf << xml_escape(tooltip) << "</title></circle>\n";
+  }
+
+  // Legend entry `index` (0 first) in the right column; note() lines go below `lines` entries.
+  void legend(std::ostringstream& o, int index, const char* colour,
+              const std::string& name) const {
+    char buf[256];
+    const double ly = kTop + 14 + 20 * index;
+    const double lx = kLeft + width() + 16;
+    std::snprintf(buf, sizeof buf,
+                  "<line x1=\"%.1f\" y1=\"%.1f\" x2=\"%.1f\" y2=\"%.1f\" stroke=\"%s\" "
+                  "stroke-width=\"3\"/><text x=\"%.1f\" y=\"%.1f\">",
+                  lx, ly, lx + 24, ly, colour, lx + 30, ly + 4);
+    o << buf << xml_escape(name) << "</text>\n";
+  }
+  void note(std::ostringstream& o, int lines, int index, const std::string& text) const {
+    char buf[128];
+    std::snprintf(buf, sizeof buf,
+                  "<text x=\"%.1f\" y=\"%.1f\" fill=\"#555\" font-size=\"11\">",
+                  kLeft + width() + 16, kTop + 14 + 20 * lines + 10 + 16 * index);
+    o << buf << xml_escape(text) << "</text>\n";
+  }
+  void centre_text(std::ostringstream& o, const std::string& text) const {
+    char buf[128];
+    std::snprintf(buf, sizeof buf,
+                  "<text x=\"%.1f\" y=\"%.1f\" text-anchor=\"middle\" fill=\"#555\">",
+                  kLeft + width() / 2, kTop + height() / 2);
+    o << buf << xml_escape(text) << "</text>\n";
+  }
+
+ private:
+  static constexpr double kWidth = 960, kHeight = 560, kLeft = 80, kRight = 240, kTop = 50,
+                          kBottom = 60;
+  static double width() { return kWidth - kLeft - kRight; }
+  static double height() { return kHeight - kTop - kBottom; }
+  double x_max_ = 1, x_step_ = 1, y_min_ = 0, y_max_ = 1, y_step_ = 1;
+};
+
+const char* palette_colour(size_t k) { return kPalette[k % (sizeof kPalette / sizeof kPalette[0])]; }
+
+// Running bounds of the values a picture shows.
+struct Bounds {
+  double x_max = 1, y_min = 0, y_max = 1;
+  bool any = false;
+  void extend(double x, double y) {
+    x_max = std::max(x_max, x);
+    if (!any) y_min = y_max = y;
+    y_min = std::min(y_min, y);
+    y_max = std::max(y_max, y);
+    any = true;
+  }
+};
+
+std::string fixed(double v, int decimals) {
+  char buf[40];
+  std::snprintf(buf, sizeof buf, "%.*f", decimals, v);
+  return buf;
+}
+
 }  // namespace
 
 std::string learning_curve_svg(const std::vector<MetricsRow>& rows,
@@ -243,130 +404,105 @@ std::string learning_curve_svg(const std::vector<MetricsRow>& rows,
   // Series per env, in order of first appearance.
   std::vector<std::string> names;
   std::map<std::string, std::pair<std::vector<double>, std::vector<double>>> series;
+  Bounds b;
   for (const MetricsRow& r : rows) {
     if (!series.count(r.env)) names.push_back(r.env);
     auto& s = series[r.env];
     s.first.push_back(static_cast<double>(r.total_steps));
     s.second.push_back(r.episode_return);
+    b.extend(static_cast<double>(r.total_steps), r.episode_return);
   }
-  double x_max = 1, y_min = 0, y_max = 1;
-  bool any = false;
-  auto extend = [&](double x, double y) {
-    x_max = std::max(x_max, x);
-    if (!any) y_min = y_max = y;
-    y_min = std::min(y_min, y);
-    y_max = std::max(y_max, y);
-    any = true;
-  };
-  for (const MetricsRow& r : rows) extend(static_cast<double>(r.total_steps), r.episode_return);
   if (evals)
     for (const EvalRow& e : *evals) {
-      extend(static_cast<double>(e.total_steps), e.mean_return - e.stderr_return);
-      extend(static_cast<double>(e.total_steps), e.mean_return + e.stderr_return);
+      b.extend(static_cast<double>(e.total_steps), e.mean_return - e.stderr_return);
+      b.extend(static_cast<double>(e.total_steps), e.mean_return + e.stderr_return);
     }
-  if (y_max - y_min < 1e-9) {
-    y_min -= 1;
-    y_max += 1;
-  }
-  const double y_step = nice_step(y_max - y_min, 6);
-  y_min = std::floor(y_min / y_step) * y_step;
-  y_max = std::ceil(y_max / y_step) * y_step;
-  const double x_step = nice_step(x_max, 6);
-  x_max = std::ceil(x_max / x_step) * x_step;
-
-  const double W = 960, H = 560, left = 80, right = 240, top = 50, bottom = 60;
-  const double pw = W - left - right, ph = H - top - bottom;
-  auto px = [&](double x) { return left + pw * x / x_max; };
-  auto py = [&](double y) { return top + ph * (1 - (y - y_min) / (y_max - y_min)); };
-  char buf[256];
+  const PlotFrame f(b.x_max, b.y_min, b.y_max);
   std::ostringstream o;
-  o << "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n"
-    << "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" << W << "\" height=\"" << H
-    << "\" viewBox=\"0 0 " << W << " " << H << "\" font-family=\"sans-serif\" font-size=\"12\">\n"
-    << "<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n"
-    << "<text x=\"" << left + pw / 2 << "\" y=\"28\" text-anchor=\"middle\" font-size=\"15\">"
-    << xml_escape(title) << "</text>\n";
-  // Grid and ticks.
-  for (double y = y_min; y <= y_max + y_step / 2; y += y_step) {
-    std::snprintf(buf, sizeof buf,
-                  "<line x1=\"%.1f\" y1=\"%.1f\" x2=\"%.1f\" y2=\"%.1f\" stroke=\"#e5e5e5\"/>"
-                  "<text x=\"%.1f\" y=\"%.1f\" text-anchor=\"end\">%s</text>\n",
-                  left, py(y), left + pw, py(y), left - 6, py(y) + 4,
-                  tick_label(std::abs(y) < y_step * 1e-6 ? 0 : y, y_step).c_str());
-    o << buf;
-  }
-  for (double x = 0; x <= x_max + x_step / 2; x += x_step) {
-    std::snprintf(buf, sizeof buf,
-                  "<line x1=\"%.1f\" y1=\"%.1f\" x2=\"%.1f\" y2=\"%.1f\" stroke=\"#e5e5e5\"/>"
-                  "<text x=\"%.1f\" y=\"%.1f\" text-anchor=\"middle\">%s</text>\n",
-                  px(x), top, px(x), top + ph, px(x), top + ph + 18,
-                  tick_label(x, x_step).c_str());
-    o << buf;
-  }
-  std::snprintf(buf, sizeof buf,
-                "<rect x=\"%.1f\" y=\"%.1f\" width=\"%.1f\" height=\"%.1f\" fill=\"none\" "
-                "stroke=\"black\"/>\n"
-                "<text x=\"%.1f\" y=\"%.1f\" text-anchor=\"middle\">total env steps</text>\n"
-                "<text x=\"20\" y=\"%.1f\" text-anchor=\"middle\" transform=\"rotate(-90 20 %.1f)\">"
-                "episode return</text>\n",
-                left, top, pw, ph, left + pw / 2, H - 18, top + ph / 2, top + ph / 2);
-  o << buf;
-  // Curves.
+  f.begin(o, title, "total env steps", "episode return");
   for (size_t k = 0; k < names.size(); ++k) {
-    const char* colour = kPalette[k % (sizeof kPalette / sizeof kPalette[0])];
+    const char* colour = palette_colour(k);
     const auto& [xs, ys] = series[names[k]];
     const int half = std::max(0, static_cast<int>(xs.size()) / 40);
-    const std::vector<double> smooth = hann_smooth(ys, half);
-    auto polyline = [&](const std::vector<double>& vs, const char* extra) {
-      o << "<polyline fill=\"none\" stroke=\"" << colour << "\" " << extra << " points=\"";
-      for (size_t i = 0; i < xs.size(); ++i) {
-        std::snprintf(buf, sizeof buf, "%.1f,%.1f ", px(xs[i]), py(vs[i]));
-        o << buf;
-      }
-      o << "\"/>\n";
-    };
-    if (half > 0) polyline(ys, "stroke-opacity=\"0.25\" stroke-width=\"1\"");
-    polyline(smooth, "stroke-width=\"2\"");
+    if (half > 0) f.polyline(o, xs, ys, colour, "stroke-opacity=\"0.25\" stroke-width=\"1\"");
+    f.polyline(o, xs, hann_smooth(ys, half), colour, "stroke-width=\"2\"");
     if (evals)
-      for (const EvalRow& e : *evals) {
-        if (e.env != names[k]) continue;
-        const double x = px(static_cast<double>(e.total_steps));
-        std::snprintf(buf, sizeof buf,
-                      "<line x1=\"%.1f\" y1=\"%.1f\" x2=\"%.1f\" y2=\"%.1f\" stroke=\"%s\"/>"
-                      "<circle cx=\"%.1f\" cy=\"%.1f\" r=\"3.5\" fill=\"white\" stroke=\"%s\" "
-                      "stroke-width=\"1.5\"/>\n",
-                      x, py(e.mean_return - e.stderr_return), x,
-                      py(e.mean_return + e.stderr_return), colour, x, py(e.mean_return), colour);
-        o << buf;
+      for (const EvalRow& e : *evals)
+        if (e.env == names[k])
+          f.dot(o, static_cast<double>(e.total_steps), e.mean_return, e.stderr_return, colour,
+                e.env + ": " + fixed(e.mean_return, 1) + " +- " + fixed(e.stderr_return, 1) +
+                    " at step " + std::to_string(e.total_steps));
+    f.legend(o, static_cast<int>(k), colour, names[k]);
+  }
+  const int lines = static_cast<int>(names.size());
+  f.note(o, lines, 0, "line: first-episode return per round");
+  if (evals && !evals->empty()) f.note(o, lines, 1, "dots: deterministic eval, mean +- s.e.");
+  if (rows.empty()) f.centre_text(o, "no rounds yet");
+  o << "</svg>\n";
+  return o.str();
+}
+
+std::vector<RunCurvePoint> run_eval_curve(const RunLogs& run) {
+  // Wall time at the end of each round (the largest over its env rows).
+  std::map<int64_t, double> wall;
+  for (const MetricsRow& r : run.metrics) wall[r.round] = std::max(wall[r.round], r.wall_time);
+  std::map<int64_t, std::vector<const EvalRow*>> by_round;
+  for (const EvalRow& e : run.evals) by_round[e.round].push_back(&e);
+  std::vector<RunCurvePoint> points;
+  for (const auto& [round, rows] : by_round) {
+    RunCurvePoint p;
+    p.round = round;
+    p.total_steps = rows.front()->total_steps;
+    const auto w = wall.find(round);
+    p.wall_minutes = w == wall.end() ? NAN : w->second / 60;
+    double sum = 0, var = 0;
+    for (const EvalRow* e : rows) {
+      sum += e->mean_return;
+      var += e->stderr_return * e->stderr_return;
+    }
+    const double n = static_cast<double>(rows.size());
+    p.mean_return = sum / n;
+    p.stderr_return = std::sqrt(var) / n;  // independent envs: s.e. of the mean of means
+    p.envs = static_cast<int>(rows.size());
+    points.push_back(p);
+  }
+  return points;
+}
+
+std::string runs_comparison_svg(const std::vector<RunLogs>& runs, const std::string& title) {
+  std::vector<std::vector<RunCurvePoint>> curves;
+  Bounds b;
+  for (const RunLogs& run : runs) {
+    curves.push_back(run_eval_curve(run));
+    for (const RunCurvePoint& p : curves.back())
+      if (std::isfinite(p.wall_minutes)) {
+        b.extend(p.wall_minutes, p.mean_return - p.stderr_return);
+        b.extend(p.wall_minutes, p.mean_return + p.stderr_return);
       }
-    // Legend entry.
-    const double ly = top + 14 + 20 * k;
-    std::snprintf(buf, sizeof buf,
-                  "<line x1=\"%.1f\" y1=\"%.1f\" x2=\"%.1f\" y2=\"%.1f\" stroke=\"%s\" "
-                  "stroke-width=\"3\"/><text x=\"%.1f\" y=\"%.1f\">",
-                  left + pw + 16, ly, left + pw + 40, ly, colour, left + pw + 46, ly + 4);
-    o << buf << xml_escape(names[k]) << "</text>\n";
   }
-  const double note_y = top + 14 + 20 * names.size() + 10;
-  std::snprintf(buf, sizeof buf,
-                "<text x=\"%.1f\" y=\"%.1f\" fill=\"#555\" font-size=\"11\">line: first-episode "
-                "return per round</text>\n",
-                left + pw + 16, note_y);
-  o << buf;
-  if (evals && !evals->empty()) {
-    std::snprintf(buf, sizeof buf,
-                  "<text x=\"%.1f\" y=\"%.1f\" fill=\"#555\" font-size=\"11\">dots: deterministic "
-                  "eval, mean +- s.e.</text>\n",
-                  left + pw + 16, note_y + 16);
-    o << buf;
+  const PlotFrame f(b.x_max, b.y_min, b.y_max);
+  std::ostringstream o;
+  f.begin(o, title, "training wall-clock minutes",
+          "deterministic return, mean over training envs");
+  for (size_t k = 0; k < runs.size(); ++k) {
+    const char* colour = palette_colour(k);
+    std::vector<double> xs, ys;
+    for (const RunCurvePoint& p : curves[k]) {
+      if (!std::isfinite(p.wall_minutes)) continue;
+      xs.push_back(p.wall_minutes);
+      ys.push_back(p.mean_return);
+      f.dot(o, p.wall_minutes, p.mean_return, p.stderr_return, colour,
+            runs[k].label + ": " + fixed(p.mean_return, 1) + " +- " +
+                fixed(p.stderr_return, 1) + " at " + fixed(p.wall_minutes, 1) + " min (step " +
+                std::to_string(p.total_steps) + ")");
+    }
+    f.polyline(o, xs, ys, colour, "stroke-width=\"2\"");
+    f.legend(o, static_cast<int>(k), colour, runs[k].label);
   }
-  if (rows.empty()) {
-    std::snprintf(buf, sizeof buf,
-                  "<text x=\"%.1f\" y=\"%.1f\" text-anchor=\"middle\" fill=\"#555\">no rounds "
-                  "yet</text>\n",
-                  left + pw / 2, top + ph / 2);
-    o << buf;
-  }
+  const int lines = static_cast<int>(runs.size());
+  f.note(o, lines, 0, "dots: eval rows of each run, the mean");
+  f.note(o, lines, 1, "over its envs, +- s.e.");
+  if (!b.any) f.centre_text(o, "no evaluations in these runs (train with --eval-every)");
   o << "</svg>\n";
   return o.str();
 }

@@ -93,6 +93,34 @@ bool split_csv(const std::string& line, std::vector<std::string>* fields);
 std::string learning_curve_svg(const std::vector<MetricsRow>& rows,
                                const std::vector<EvalRow>* evals, const std::string& title);
 
+// A run's logs as read back from its directory, with a label for pictures.
+struct RunLogs {
+  std::string label;
+  std::vector<MetricsRow> metrics;
+  std::vector<EvalRow> evals;
+};
+
+// One evaluation round of a run: the mean over its envs of the deterministic returns, the
+// standard error of that mean (envs independent), and when it happened.
+struct RunCurvePoint {
+  int64_t round = 0;
+  int64_t total_steps = 0;
+  double wall_minutes = 0;  // training wall time at the end of the round (NaN: no metrics row)
+  double mean_return = 0;
+  double stderr_return = 0;
+  int envs = 0;
+};
+std::vector<RunCurvePoint> run_eval_curve(const RunLogs& run);
+
+// Several runs against training wall-clock minutes, one colour each: which learns faster per
+// hour on this machine. Each run's points are run_eval_curve's; a dot's <title> gives its numbers.
+std::string runs_comparison_svg(const std::vector<RunLogs>& runs, const std::string& title);
+
+// Reads a whole metrics.csv or eval.csv (header checked; a last line cut short is skipped).
+// False and *error naming the file and line when it cannot be read or parsed.
+template <typename Row>
+bool read_csv(const std::string& path, std::vector<Row>* rows, std::string* error);
+
 // The Hann-window moving average of ys: each point averages its neighbours within
 // half_width points, weighted by a Hann window (w(k) = cos²(pi k / (2 (half_width + 1)))).
 std::vector<double> hann_smooth(const std::vector<double>& ys, int half_width);
