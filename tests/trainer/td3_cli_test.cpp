@@ -6,9 +6,11 @@
 #include <algorithm>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <sstream>
 
 #include "amorph/policy.h"
+#include "amorph/trainer/metrics.h"
 #include "amorph/trainer/run.h"
 #include "support/run_command.h"
 #include "trainer/td3_fixtures.h"
@@ -123,6 +125,25 @@ TEST(Td3Cli, ResumeKeepsTheRunsScheduleUnlessGivenAgain) {
   ASSERT_EQ(r.status, 0) << r.output;
   config = slurp(dir + "/config.json");
   EXPECT_NE(config.find("\"eval_every\":0"), std::string::npos) << config;
+
+  // best_policy.amorph is the actor of the evaluation round with the highest mean return.
+  {
+    std::vector<EvalRow> evals;
+    std::string error;
+    ASSERT_TRUE(read_csv(dir + "/eval.csv", &evals, &error)) << error;
+    std::map<int64_t, std::pair<double, int64_t>> sums;  // round -> (sum of means, steps)
+    for (const EvalRow& e : evals) {
+      sums[e.round].first += e.mean_return;
+      sums[e.round].second = e.total_steps;
+    }
+    double best = -1e300;
+    int64_t best_steps = -1;
+    for (const auto& [round, v] : sums)
+      if (v.first > best) best = v.first, best_steps = v.second;
+    LoadResult p = Policy::load_file(best_policy_path(dir));
+    ASSERT_TRUE(p.ok()) << p.message;
+    EXPECT_EQ(static_cast<int64_t>(p.policy->metadata().training_steps), best_steps);
+  }
 
   // amorph curves draws the run (and reports a missing one by name).
   r = run_command(kAmorph + " curves --runs " + dir + " --labels tiny --out " + dir +

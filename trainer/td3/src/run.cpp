@@ -2,6 +2,7 @@
 
 #include <sys/stat.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cerrno>
 #include <cmath>
@@ -9,6 +10,7 @@
 #include <cstring>
 #include <ctime>
 #include <filesystem>
+#include <limits>
 
 #include "amorph/policy.h"
 #include "amorph/policy_writer.h"
@@ -57,6 +59,7 @@ std::string policy_path(const std::string& d) { return d + "/policy.amorph"; }
 std::string metrics_path(const std::string& d) { return d + "/metrics.csv"; }
 std::string eval_path(const std::string& d) { return d + "/eval.csv"; }
 std::string curve_path(const std::string& d) { return d + "/learning_curve.svg"; }
+std::string best_policy_path(const std::string& d) { return d + "/best_policy.amorph"; }
 
 bool write_file_atomic(const std::string& path, const std::string& content, std::string* error) {
   return io::write_file_atomic(path, content.data(), content.size(), error);
@@ -177,6 +180,12 @@ RunResult run_training(const TrainConfig& config, const RunOptions& opt) {
     return false;
   };
 
+  // The best evaluation so far (mean over the envs); a resumed run picks up from its rows.
+  double best_eval = -std::numeric_limits<double>::infinity();
+  if (std::filesystem::exists(best_policy_path(opt.out_dir)))
+    for (const RunCurvePoint& p : run_eval_curve(RunLogs{"", {}, evals.rows()}))
+      best_eval = std::max(best_eval, p.mean_return);
+
   auto evaluate_all = [&]() -> bool {
     const std::vector<uint8_t> bytes = trainer.export_actor(utc_now(), opt.program_version);
     LoadResult loaded = Policy::load_buffer(bytes.data(), bytes.size());
@@ -186,6 +195,7 @@ RunResult run_training(const TrainConfig& config, const RunOptions& opt) {
     }
     std::vector<EvalRow> rows;
     std::string line = "[eval]";
+    double sum = 0;
     for (int i = 0; i < n; ++i) {
       EvalStats st;
       if (!evaluate_policy(loaded.policy, trainer.morphology(i), opt.eval_episodes,
@@ -198,6 +208,14 @@ RunResult run_training(const TrainConfig& config, const RunOptions& opt) {
       char buf[160];
       std::snprintf(buf, sizeof buf, " %s %.1f+-%.1f (len %.0f)", trainer.env_names()[i].c_str(),
                     st.mean_return(), st.stderr_return(), st.mean_length());
+      line += buf;
+      sum += st.mean_return();
+    }
+    if (sum / n > best_eval) {
+      if (!write_policy_file(best_policy_path(opt.out_dir), bytes, &error)) return false;
+      best_eval = sum / n;
+      char buf[96];
+      std::snprintf(buf, sizeof buf, " | best so far (mean %.1f): best_policy.amorph", best_eval);
       line += buf;
     }
     say(line);

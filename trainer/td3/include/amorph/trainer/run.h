@@ -7,6 +7,9 @@
 //                       the date in its metadata), written with every checkpoint
 //   metrics.csv         one row per round and env (metrics.h)
 //   eval.csv            deterministic evaluations every eval_every steps (when enabled)
+//   best_policy.amorph  the actor of the evaluation with the highest mean return over the envs
+//                       so far (when evaluating): returns swing between evaluations, and this
+//                       is the one to deploy
 //   learning_curve.svg  the curves of metrics.csv (and eval.csv), redrawn with every checkpoint
 //   config.json         written by the caller (on_start), e.g. `amorph train`
 // Every file is replaced atomically (temporary file, fsync, rename); metrics rows are appended.
@@ -79,6 +82,7 @@ std::string policy_path(const std::string& dir);
 std::string metrics_path(const std::string& dir);
 std::string eval_path(const std::string& dir);
 std::string curve_path(const std::string& dir);
+std::string best_policy_path(const std::string& dir);
 
 // Writes `content` to `path` atomically and durably (temporary file, fsync, rename).
 bool write_file_atomic(const std::string& path, const std::string& content, std::string* error);
