@@ -7,7 +7,8 @@
 #
 #   bench/lcm_roundtrip.sh [--build DIR] [--seconds S] [--rate HZ] [--policy FILE]
 #                          [--robots "1 4 16 32"] [--kernels auto|reference|avx2|avx512]
-#                          [--rt-priority P] [--no-pin] [--bodies "walker_7_main hopper_3 ..."]
+#                          [--rt-priority P] [--no-pin] [--keep-awake]
+#                          [--bodies "walker_7_main hopper_3 ..."]
 #
 # The robots cycle through --bodies (default: eight mixed bodies of 3..9 limbs, most of them RK4
 # walkers and humanoids at ~60-130 us per env step; "cheetah_7_full cheetah_4_front" are ~25 us
@@ -16,9 +17,15 @@
 # --rt-priority P runs both processes SCHED_FIFO at priority P (their --rt-priority; chrt for
 # lcm_pingpong; root): what a robot would do, and the way to keep other load on a shared machine
 # from stealing the deadlines.
+#
+# --keep-awake runs a busy loop at SCHED_IDLE on every CPU for the whole run, so that no CPU ever
+# goes idle: on a VM, an idle vCPU halts, and waking it for the next packet or timer can take
+# milliseconds. SCHED_IDLE yields at once to anything else that wants the CPU (the node and the
+# sim, at any policy); it costs only power. A real-time host gets the same from idle=poll or a
+# cpuidle latency limit; this is the recipe for a VM.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-build=build-lcm seconds=10 rate=500 policy="" robots="1 4 16 32" kernels=auto rt=0 pin=1
+build=build-lcm seconds=10 rate=500 policy="" robots="1 4 16 32" kernels=auto rt=0 pin=1 awake=0
 bodies="walker_7_main humanoid_2d_9_full cheetah_4_front hopper_3 walker_4_flipped cheetah_7_full
 humanoid_2d_7_left_leg hopper_5"
 while (($#)); do
@@ -31,6 +38,7 @@ while (($#)); do
     --kernels) kernels=$2; shift 2 ;;
     --rt-priority) rt=$2; shift 2 ;;
     --no-pin) pin=0; shift ;;
+    --keep-awake) awake=1; shift ;;
     --bodies) bodies=$2; shift 2 ;;
     *) echo "usage: see the header of $0" >&2; exit 2 ;;
   esac
@@ -51,7 +59,7 @@ if [[ -z "${AMORPH_IN_BENCH_NETNS:-}" ]]; then
   exec unshare -n sh -c 'ip link set lo up && ip route add 224.0.0.0/4 dev lo && exec "$0" "$@"' \
     "$0" --build "$build" --seconds "$seconds" --rate "$rate" --policy "$policy" \
     --robots "$robots" --kernels "$kernels" --rt-priority "$rt" --bodies "$bodies" \
-    $([[ $pin == 0 ]] && echo --no-pin)
+    $([[ $pin == 0 ]] && echo --no-pin) $([[ $awake == 1 ]] && echo --keep-awake)
 fi
 
 # Inside the namespace from here on.
@@ -66,9 +74,17 @@ rt_cmd=() rt_opt=()
 [[ $rt == 0 ]] || rt_cmd=(chrt -f "$rt") rt_opt=(--rt-priority "$rt")
 read -r -a bodies <<<"$(echo $bodies)"
 tmp=$BENCH_TMP
+awake_pids=()
+if [[ $awake == 1 ]]; then
+  for ((c = 0; c < $(nproc); ++c)); do
+    chrt --idle 0 taskset -c "$c" sh -c 'while :; do :; done' & awake_pids+=($!)
+  done
+  trap 'kill "${awake_pids[@]}" 2>/dev/null' EXIT
+fi
 
 echo "# $(date -u +%FT%TZ), $(nproc) cores, load average $(cut -d' ' -f1-3 /proc/loadavg)," \
-     "kernels=$kernels, rt-priority=$rt, pinned=$pin, ${seconds} s per case, bodies: ${bodies[*]}"
+     "kernels=$kernels, rt-priority=$rt, pinned=$pin, keep-awake=$awake, ${seconds} s per case," \
+     "bodies: ${bodies[*]}"
 "${rt_cmd[@]}" "$pingpong" --echo --url "$url" "${echo_pin[@]}" & echo_pid=$!
 sleep 0.3
 echo -n "transport (lcm_pingpong, 580 B at $rate Hz): "
