@@ -13,6 +13,7 @@
 #include "amorph/session.h"
 #include "amorph/sim/bridge.h"
 #include "lcm/netns.h"
+#include "lcm/wire.h"
 #include "support/random_policy.h"
 #include "support/tolerance.h"
 
@@ -174,8 +175,7 @@ class MisbehavingNode {
     a.compute_us = 1;
     a.batch_robots = 1;
     a.actions.assign(static_cast<size_t>(n), value);
-    std::vector<uint8_t> b(static_cast<size_t>(a.getEncodedSize()));
-    a.encode(b.data(), 0, static_cast<int>(b.size()));
+    const std::vector<uint8_t> b = amorph::testing::encode_message(a);
     lcm_.publish(node::kActionChannel, b.data(), static_cast<unsigned>(b.size()));
   }
   void on_obs(const lcm::ReceiveBuffer* rbuf, const std::string&) {

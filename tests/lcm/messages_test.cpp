@@ -7,6 +7,7 @@
 #include <random>
 
 #include "amorph/node/messages.h"
+#include "lcm/wire.h"
 
 namespace amorph::node {
 namespace {
@@ -33,8 +34,8 @@ observation_t make_observation(int n_limbs, int F = kF) {
 
 template <typename M>
 std::vector<uint8_t> encode(const M& m) {
-  std::vector<uint8_t> b(static_cast<size_t>(m.getEncodedSize()));
-  EXPECT_EQ(m.encode(b.data(), 0, static_cast<int>(b.size())), static_cast<int>(b.size()));
+  std::vector<uint8_t> b = amorph::testing::encode_message(m);
+  EXPECT_EQ(static_cast<int>(b.size()), m.getEncodedSize()) << "encode failed";
   return b;
 }
 

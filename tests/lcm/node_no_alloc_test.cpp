@@ -11,6 +11,7 @@
 #include "amorph/node/receiver.h"
 #include "support/alloc_counter.h"
 #include "lcm/netns.h"
+#include "lcm/wire.h"
 #include "support/random_policy.h"
 
 namespace amorph::node {
@@ -29,9 +30,7 @@ std::vector<uint8_t> observation_bytes_for(int32_t robot, int64_t seq, int n_lim
   if (scale != 1.0f) m.tokens.assign(m.tokens.size(), scale);
   m.robot_id = robot;
   m.sequence = seq;
-  std::vector<uint8_t> b(static_cast<size_t>(m.getEncodedSize()));
-  m.encode(b.data(), 0, static_cast<int>(b.size()));
-  return b;
+  return amorph::testing::encode_message(m);
 }
 
 TEST(NodeNoAlloc, CountingHookSeesAllocations) {

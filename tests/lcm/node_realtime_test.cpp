@@ -8,6 +8,7 @@
 
 #include "amorph/node/inference.h"
 #include "amorph/node/receiver.h"
+#include "lcm/wire.h"
 #include "support/random_policy.h"
 
 namespace amorph::node {
@@ -16,16 +17,8 @@ namespace {
 constexpr int kF = 19, kMaxLimbs = 32, kRobots = 6;
 
 std::vector<uint8_t> observation(int32_t robot, int64_t seq, int n_limbs) {
-  amorph_lcm::observation_t m{};
-  m.n_limbs = n_limbs;
-  m.features_per_limb = kF;
-  m.n_tokens = n_limbs * kF;
-  m.tokens = amorph::testing::random_tokens(n_limbs, kF, static_cast<uint32_t>(seq * 31 + robot));
-  m.robot_id = robot;
-  m.sequence = seq;
-  std::vector<uint8_t> b(static_cast<size_t>(m.getEncodedSize()));
-  m.encode(b.data(), 0, static_cast<int>(b.size()));
-  return b;
+  return amorph::testing::random_observation_bytes(robot, seq, n_limbs, kF,
+                                                   static_cast<uint32_t>(seq * 31 + robot));
 }
 
 TEST(NodeRealtime, InferenceStepIsNonblockingForEveryBatch) {

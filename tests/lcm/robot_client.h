@@ -19,6 +19,7 @@
 #include <lcm/lcm-cpp.hpp>
 
 #include "amorph/node/messages.h"
+#include "lcm/wire.h"
 
 namespace amorph::testing {
 
@@ -57,9 +58,7 @@ class RobotClient {
   }
   template <typename M>
   static std::vector<uint8_t> encode(const M& m) {
-    std::vector<uint8_t> b(static_cast<size_t>(m.getEncodedSize()));
-    m.encode(b.data(), 0, static_cast<int>(b.size()));
-    return b;
+    return amorph::testing::encode_message(m);
   }
 
   // The action answering (robot, sequence), waiting up to `timeout`; nullopt if none came.
