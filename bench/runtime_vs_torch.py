@@ -225,7 +225,7 @@ def main():
                     help="runs of each side; each case keeps its best median (default 3)")
     ap.add_argument("--peak-gflops", type=float, default=210.0,
                     help="the single-core fp32 FMA peak the mixed batch is measured against "
-                    "(default 210, this machine's AVX-512 peak, notes/toolchain.md)")
+                    "(default 210, this machine's AVX-512 peak, docs/performance.md)")
     ap.add_argument("--kernels", default="auto",
                     help="kernel set for amorph bench: auto, reference, avx2, avx512")
     ap.add_argument("--seed", type=int, default=0, help="the actor's initialisation seed")

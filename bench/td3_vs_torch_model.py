@@ -1,9 +1,10 @@
 """The PyTorch side of the TD3 iteration benchmark: the AMORPHEUS TD3 update in PyTorch 1.13.
 
-The body of the reference's TD3.train_single loop (AM modular-rl/src/TD3.py, facts.md 2) on the
-reference TransformerModel (tools/python/amorpheus_torch.py): twin per-limb critics regressed on
-r + not_done * discount * min(Q1', Q2') with target-policy smoothing, clip_grad_norm_ and Adam;
-every policy_freq-th iteration the actor (-mean Q1) and Polyak updates of all target networks.
+The body of the reference's TD3.train_single loop (AM modular-rl/src/TD3.py, docs/reference.md §2)
+on the reference TransformerModel (tools/python/amorpheus_torch.py): twin per-limb critics
+regressed on r + not_done * discount * min(Q1', Q2') with target-policy smoothing, clip_grad_norm_
+and Adam; every policy_freq-th iteration the actor (-mean Q1) and Polyak updates of all target
+networks.
 Used by bench/td3_vs_torch.py (timing) and tests/trainer/torch_reference.py (parity with the
 C++ Td3Learner, which makes sure both sides of the benchmark compute the same thing).
 

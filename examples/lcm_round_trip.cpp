@@ -43,7 +43,7 @@ int main() {
   lcm.subscribe(amorph::node::kActionChannel, &Answer::on_action, &answer);
 
   // A 7-limb robot with 19 features per limb (the SMP token layout). Real robots fill tokens
-  // from their state (facts.md 3.1); here they are random.
+  // from their state (docs/reference.md §3.1); here they are random.
   amorph_lcm::observation_t obs;
   obs.n_limbs = 7;
   obs.features_per_limb = 19;

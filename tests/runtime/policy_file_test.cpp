@@ -91,7 +91,7 @@ TEST(PolicyFile, RoundTripKeepsEverything) {
   EXPECT_EQ(p.metadata().trained_on, m.trained_on);
   EXPECT_EQ(p.metadata().training_steps, m.training_steps);
   EXPECT_EQ(p.metadata().notes, m.notes);
-  EXPECT_EQ(p.config().parameter_count(), 400404);  // facts.md 1.4
+  EXPECT_EQ(p.config().parameter_count(), 400404);  // docs/reference.md §1.4
   ASSERT_EQ(p.tensors().size(), tensors.size());
   uint32_t crc = 0;
   for (size_t i = 0; i < tensors.size(); ++i) {

@@ -1,5 +1,5 @@
 // Small hand-written robots for the env tests: a planar three-limb walker whose geometry is easy
-// to compute by hand, and the rules of each family as facts.md 4.7 states them.
+// to compute by hand, and the rules of each family as docs/reference.md §4.7 states them.
 #pragma once
 
 #include <string>
@@ -44,7 +44,7 @@ inline const char* kPlanarMjcf = R"(<mujoco model="planar3">
 </mujoco>
 )";
 
-// The walker's rules (facts.md 4.7) and limb types (facts.md 3.1).
+// The walker's rules (docs/reference.md §4.7) and limb types (docs/reference.md §3.1).
 inline Morphology planar_morphology(std::string mjcf = kPlanarMjcf) {
   Morphology m;
   m.name = "planar3";

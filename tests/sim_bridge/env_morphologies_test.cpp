@@ -1,6 +1,6 @@
 // Env on the real morphologies: every named one loads and steps; per family the reward, the
-// termination bounds, dt, the reset noise and the limb types against the numbers of facts.md
-// 3.1, 3.2, 4.2 and 4.7 (typed here from the facts, not read from the Morphology).
+// termination bounds, dt, the reset noise and the limb types against the numbers of
+// docs/reference.md §3.1, 3.2, 4.2 and 4.7 (typed here from it, not read from the Morphology).
 #include <gtest/gtest.h>
 #include <mujoco/mujoco.h>
 
@@ -28,7 +28,7 @@ std::unique_ptr<Env> make(const std::string& name, uint64_t seed = 1) {
 TEST(EnvMorphologies, EveryMorphologyLoadsAndSteps) {
   mju_user_warning = quiet_warning;
   const std::vector<std::string> names = morphology_names();
-  ASSERT_EQ(names.size(), 43u);  // 38 SMP variants + 5 NerveNet walkers (facts.md 4.1, 6)
+  ASSERT_EQ(names.size(), 43u);  // 38 SMP variants + 5 NerveNet walkers (docs/reference.md §4.1, 6)
   Rng rng(17);
   for (const std::string& name : names) {
     auto env = make(name);
@@ -77,7 +77,7 @@ struct FamilyCase {
   std::vector<Bound> bounds;
 };
 
-// facts.md 4.2 (dt) and 4.7 / 6 (rewards, terminations).
+// docs/reference.md §4.2 (dt) and 4.7 / 6 (rewards, terminations).
 const FamilyCase kCases[] = {
     {"walker_7_main", 0.008, 1.0, 1e-3, {{1, 0.8, +1}, {1, 2.0, -1}, {2, -1, +1}, {2, 1, -1}}},
     {"walker_2_main", 0.008, 1.0, 1e-3, {{1, 0.8 - 0.26, +1}, {1, 2.0 - 0.26, -1}}},
@@ -146,7 +146,7 @@ TEST(EnvMorphologies, CheetahNeverTerminatesAndTruncatesAt1000) {
 }
 
 TEST(EnvMorphologies, HopperStateBound) {
-  // |qpos[2:]| and |qvel| < 100 (facts.md 4.7), checked on placed states.
+  // |qpos[2:]| and |qvel| < 100 (docs/reference.md §4.7), checked on placed states.
   auto env = make("hopper_4");
   mjData* d = env->mutable_data();
   env->reset();
@@ -160,8 +160,8 @@ TEST(EnvMorphologies, HopperStateBound) {
 }
 
 TEST(EnvMorphologies, NerveNetSiteHeights) {
-  // Ostrich: healthy only while the head site is above 1.1 (facts.md 6). With the torso at a
-  // healthy 0.9, bend the neck (the head limb's hinge) until the head site sits 1 mm above or
+  // Ostrich: healthy only while the head site is above 1.1 (docs/reference.md §6). With the torso
+  // at a healthy 0.9, bend the neck (the head limb's hinge) until the head site sits 1 mm above or
   // below 1.1, by bisection on the neck angle.
   auto env = make("nervenet_ostrich");
   const mjModel* m = env->model();
@@ -204,7 +204,7 @@ std::vector<int> slots(const std::string& name, EnvOptions o = {}) {
 }
 
 TEST(EnvMorphologies, LimbTypesAsTheReferenceGaveThem) {
-  // facts.md 3.1, body by body.
+  // docs/reference.md §3.1, body by body.
   EXPECT_EQ(slots("walker_7_main"), (std::vector<int>{0, 1, 2, 3, 1, 2, 3}));
   EXPECT_EQ(slots("cheetah_7_full"), (std::vector<int>{0, 1, 2, 3, 1, 2, 3}));
   EXPECT_EQ(slots("hopper_5"), (std::vector<int>{0, 1, 2, 2, 3}));
@@ -222,7 +222,7 @@ TEST(EnvMorphologies, LimbTypesAsTheReferenceGaveThem) {
 
 TEST(EnvMorphologies, JointRangeFeatures) {
   // walker: every limb hinge -75..75 deg; hopper_4 thigh -150..0 deg; cheetah bthigh
-  // [-0.52, 1.05] rad (facts.md 4.3, 4.6, 4.4).
+  // [-0.52, 1.05] rad (docs/reference.md §4.3, 4.6, 4.4).
   struct Case {
     const char* name;
     int limb;
@@ -242,7 +242,7 @@ TEST(EnvMorphologies, JointRangeFeatures) {
 }
 
 TEST(EnvMorphologies, ResetNoisePerFamily) {
-  // facts.md 3.2: walker-like U(-0.005, 0.005); cheetahs qpos U(-0.1, 0.1).
+  // docs/reference.md §3.2: walker-like U(-0.005, 0.005); cheetahs qpos U(-0.1, 0.1).
   for (const char* name : {"walker_5_main", "cheetah_4_front", "nervenet_fullcheetah"}) {
     auto env = make(name, 8);
     const mjModel* m = env->model();

@@ -1,4 +1,4 @@
-// The per-morphology replay buffer (facts.md 2.2): FIFO ring wrap, uniform sampling with
+// The per-morphology replay buffer (docs/reference.md §2.2): FIFO ring wrap, uniform sampling with
 // replacement within what is held, batches that are exactly the stored transitions, and, in the
 // trainer, one buffer per morphology whose transitions are that morphology's own.
 #include <gtest/gtest.h>

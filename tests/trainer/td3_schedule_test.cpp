@@ -1,4 +1,4 @@
-// The round and update schedule of the TD3 loop against a hand count (facts.md 2.3-2.4).
+// The round and update schedule of the TD3 loop against a hand count (docs/reference.md §2.3-2.4).
 //
 // The independent truth is a second, plain implementation of the reference's rules in this test:
 // every stored transition is replayed through its own Env (same seed, so the same reset noise)

@@ -239,7 +239,7 @@ TEST(Network, SamplesOfABatchAreIndependent) {
 }
 
 TEST(Init, PaperParameterCountsMatchFacts) {
-  // facts.md 1.4: actor 400,404 parameters, each critic 400,533.
+  // docs/reference.md §1.4: actor 400,404 parameters, each critic 400,533.
   EXPECT_EQ(make_model(paper_actor_config()).parameter_count, 400404);
   EXPECT_EQ(make_model(critic_config(paper_actor_config())).parameter_count, 400533);
   EXPECT_EQ(make_model(paper_actor_config()).parameter_count,

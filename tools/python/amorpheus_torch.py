@@ -1,7 +1,7 @@
 """The AMORPHEUS TransformerModel in PyTorch, as the reference code builds it.
 
 A reference to test against and to compare speed with; never part of the product. Mirrors
-TransformerActor.py / TransformerCritic.py of the reference (facts.md section 1): an encoder
+TransformerActor.py / TransformerCritic.py of the reference (docs/reference.md §1): an encoder
 Linear scaled by sqrt(d_model), nn.TransformerEncoder of post-norm layers without positional
 encoding or mask, an optional final LayerNorm, an optional concatenation of the raw token before
 the decoder Linear. Sequence-first layout: (limbs, batch, features).
@@ -25,7 +25,7 @@ class TransformerModel(nn.Module):
             layer, layers, norm=nn.LayerNorm(d_model) if final_norm else None,
             enable_nested_tensor=False)
         self.decoder = nn.Linear(d_model + (feature_size if condition_decoder else 0), output_size)
-        # The reference's initialisation (facts.md 1.1).
+        # The reference's initialisation (docs/reference.md §1.1).
         nn.init.uniform_(self.encoder.weight, -0.1, 0.1)
         nn.init.uniform_(self.decoder.weight, -0.1, 0.1)
         nn.init.zeros_(self.decoder.bias)

@@ -1,9 +1,10 @@
 // Env: one robot of one morphology simulated with the MuJoCo C API, seen as limb tokens.
 //
-// What it is for: the trainer's collection loop and the LCM bridge step robots through it. It
-// owns an mjModel and an mjData; tokens follow facts.md 3.1 (19 features per limb, 21 for the
-// NerveNet walkers), actions are one per limb with the torso's ignored (facts.md 3.3), reward,
-// termination, reset noise and the time limit follow the Morphology's TaskRules (facts.md 4.7).
+// What it is for: the trainer's collection loop and the LCM bridge step robots through it. It owns
+// an mjModel and an mjData; tokens follow docs/reference.md §3.1 (19 features per limb, 21 for the
+// NerveNet walkers), actions are one per limb with the torso's ignored (docs/reference.md §3.3),
+// reward, termination, reset noise and the time limit follow the Morphology's TaskRules
+// (docs/reference.md §4.7).
 //
 // Token layout, per limb (limbs() rows of features_per_limb() floats, torso first, XML pre-order):
 //   [0..3)   xpos     body frame origin in the world [m], x taken relative to the torso's x
@@ -64,7 +65,7 @@ struct EnvOptions {
   // a writable view of data.xpos: the torso row becomes 0 before the other limbs read the
   // torso's x (now 0), so every non-torso limb carries its absolute world x, and the torso's
   // xvelp is the Jacobian at the zeroed point (0, y, z), which adds w_y * x_torso to its z
-  // velocity. Default (false): x relative to the torso as facts.md 3.1 and DESIGN.md state it.
+  // velocity. Default (false): x relative to the torso as docs/reference.md §3.1 states it.
   // true: the reference code's tokens.
   bool mujoco_py_xpos_aliasing = false;
 };
@@ -112,7 +113,7 @@ class Env {
   const std::vector<int>& limb_type_slots() const;
 
   // A new episode: MuJoCo's initial state plus reset noise from the env's random stream
-  // (facts.md 3.2), then mj_forward.
+  // (docs/reference.md §3.2), then mj_forward.
   void reset() noexcept AMORPH_NONBLOCKING;
   // Applies actions (limbs() values: the torso's ignored, the others clipped to their motor's
   // control range), steps frame_skip times, scores and checks termination and the time limit.

@@ -1,4 +1,4 @@
-// The AMORPHEUS actor and per-limb critic on top of transformer.h (facts.md 1.2-1.3).
+// The AMORPHEUS actor and per-limb critic on top of transformer.h (docs/reference.md §1.2-1.3).
 //
 //   actor:  action = max_action * tanh(model(tokens))             one action per limb
 //   critic: Q      = model(concat(token, action))                 one Q per limb; twin critics

@@ -1,5 +1,5 @@
-// One TD3 iteration on one sampled batch (AM TD3.train_single's loop body, facts.md 2): the
-// learning half of the trainer. Replay buffers, environments and the multi-morphology schedule
+// One TD3 iteration on one sampled batch (AM TD3.train_single's loop body, docs/reference.md §2):
+// the learning half of the trainer. Replay buffers, environments and the multi-morphology schedule
 // are the loop's (a later phase); they hand batches to Td3Learner::iteration.
 //
 // Every iteration:
@@ -43,7 +43,8 @@
 
 namespace amorph::nn {
 
-// TD3's hyperparameters; the defaults are the AMORPHEUS scripts' values (facts.md 1.4, 2.1).
+// TD3's hyperparameters; the defaults are the AMORPHEUS scripts' values
+// (docs/reference.md §1.4, 2.1).
 struct Td3Config {
   double discount = 0.99;
   double tau = 0.046;          // Polyak weight of the online network

@@ -196,7 +196,7 @@ void transformer_backward(T* dinput /*(N x F)*/, const TransformerParams<T>* gra
                           TransformerWorkspace<T>& ws, const T* doutput /*(N x O)*/,
                           const TransformerModel& model, const TransformerParams<T>& params);
 
-// The reference's initialisation (facts.md 1.1, PyTorch 1.13 defaults), seeded by rng:
+// The reference's initialisation (docs/reference.md §1.1, PyTorch 1.13 defaults), seeded by rng:
 //   encoder.weight U(-0.1, 0.1), encoder.bias U(-1/sqrt(F), 1/sqrt(F)) (nn.Linear default);
 //   in_proj_weight Xavier-uniform U(-sqrt(6 / (D + 3D)), +), in_proj_bias 0;
 //   out_proj_weight U(-1/sqrt(D), +) (nn.Linear default), out_proj_bias 0 (as

@@ -1,5 +1,5 @@
-// ReplayBuffer: the transitions of ONE morphology (facts.md 2.2). The trainer keeps one per
-// training env, so a sampled batch never mixes morphologies (every sample has the same limb
+// ReplayBuffer: the transitions of ONE morphology (docs/reference.md §2.2). The trainer keeps one
+// per training env, so a sampled batch never mixes morphologies (every sample has the same limb
 // count, which is what Td3Batch needs).
 //
 // A FIFO ring of at most `capacity` transitions: add() appends until the buffer is full, then

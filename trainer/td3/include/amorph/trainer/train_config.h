@@ -1,7 +1,7 @@
-// TrainConfig: everything that decides what a TD3 run computes (facts.md 1.4 and 2), with the
-// presets `paper` and `small`, and one table of named fields through which the command line
-// overrides any of them, config.json shows them and a checkpoint checks that a resumed run is
-// the same run.
+// TrainConfig: everything that decides what a TD3 run computes (docs/reference.md §1.4 and 2), with
+// the presets `paper` and `small`, and one table of named fields through which the command line
+// overrides any of them, config.json shows them and a checkpoint checks that a resumed run is the
+// same run.
 //
 // Defaults are the reference's (AM's scripts on top of AM's argument defaults). Every departure
 // is a field whose default is the reference's behaviour; docs/training.md says what each does.

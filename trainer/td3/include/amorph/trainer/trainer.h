@@ -1,5 +1,5 @@
-// Trainer: TD3 over many morphologies at once, the AMORPHEUS way (facts.md 2; AM main.py and
-// TD3.train). One transformer actor and twin per-limb critics (amorph_nn's Td3Learner) learn
+// Trainer: TD3 over many morphologies at once, the AMORPHEUS way (docs/reference.md §2; AM main.py
+// and TD3.train). One transformer actor and twin per-limb critics (amorph_nn's Td3Learner) learn
 // from one replay buffer per morphology.
 //
 // A round:
