@@ -104,6 +104,7 @@ int run_eval(int argc, char** argv) {
       std::fprintf(stderr, "amorph eval: unknown env '%s': %s\n", name.c_str(), error.c_str());
       return 1;
     }
+    std::fputs(sim::loading_report(*m).c_str(), stderr);
     m->rules.max_episode_steps = static_cast<int>(max_steps);
     trainer::EvalStats st;
     const bool ok =

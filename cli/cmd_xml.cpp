@@ -13,6 +13,8 @@ namespace {
 void print_summary(const sim::Morphology& m) {
   std::printf("name         %s\nfamily       %s\nlimbs        %zu\n", m.name.c_str(),
               sim::to_string(m.family), m.limb_names.size());
+  if (!m.rules_source.empty()) std::printf("rules from   %s\n", m.rules_source.c_str());
+  for (const std::string& note : m.load_notes) std::printf("file note    %s\n", note.c_str());
   std::printf("features     %d per limb (%d type slots)\nframe skip   %d\n", m.features_per_limb(),
               m.type_slots, m.frame_skip);
   const sim::TaskRules& r = m.rules;

@@ -34,6 +34,7 @@ std::unique_ptr<SimDriver> SimDriver::create(ArgParser& args, std::string* error
     *error = why.empty() ? "unknown morphology '" + args.str("--env") + "'" : why;
     return nullptr;
   }
+  std::fputs(sim::loading_report(*morphology).c_str(), stderr);
   sim::EnvOptions options;
   options.fixed_humanoid_limb_types = args.set("--fixed-limb-types");
   options.fixed_nervenet_cheetah_limb_types = args.set("--fixed-limb-types");

@@ -1,5 +1,5 @@
 // Morphology suites (sim_bridge/morphology): every generated model compiled by MuJoCo and
-// checked against facts.md (../shared/reference/facts.md sections 3, 4, 6), which is the
+// checked against docs/reference.md (§3, §4, §6), which is the
 // independent truth here: the expected body lists, masses, ranges, gears, suites and one-hots
 // below are written out by hand from it, not computed by the code under test.
 #include <mujoco/mujoco.h>
@@ -102,7 +102,7 @@ std::string body_name(const mjModel* m, int b) {
 int body_id(const mjModel* m, const std::string& name) {
   return mj_name2id(m, mjOBJ_BODY, name.c_str());
 }
-// The one hinge of a limb (facts.md 3.3: every non-torso body has exactly one).
+// The one hinge of a limb (docs/reference.md §3.3: every non-torso body has exactly one).
 int limb_joint(const mjModel* m, const std::string& body) {
   const int b = body_id(m, body);
   return b < 0 || m->body_jntnum[b] != 1 ? -1 : m->body_jntadr[b];
@@ -114,7 +114,7 @@ int motor_of_joint(const mjModel* m, int joint) {
 }
 
 // ---------------------------------------------------------------------------------------------
-// The names: 38 SMP variants + 5 NerveNet walkers (facts.md 4.1, 6).
+// The names: 38 SMP variants + 5 NerveNet walkers (docs/reference.md §4.1, 6).
 
 const std::vector<std::string> kSmpNames = {
     "walker_2_main",          "walker_2_flipped",         "walker_3_main",
@@ -191,7 +191,7 @@ TEST_F(MorphologyTest, EveryMorphologyCompilesCleanlyAndItsLimbListMatchesMuJoCo
 }
 
 // ---------------------------------------------------------------------------------------------
-// Body order and parents (facts.md 4.1 and 6).
+// Body order and parents (docs/reference.md §4.1 and 6).
 
 struct Tree {
   std::vector<std::string> names;
@@ -295,11 +295,12 @@ TEST_F(MorphologyTest, BodyOrderAndParentsAreTheFactsLists) {
 }
 
 // ---------------------------------------------------------------------------------------------
-// Masses (facts.md 4.3-4.6, 6: inferred there as exact capsule/sphere volume x density). The
-// tolerance is one unit of the last digit facts.md shows (0.01 kg for "5.47", 0.1 kg for
-// "33.5"): MuJoCo 2.2 computes capsule volume exactly as pi r^2 L + 4/3 pi r^3, but facts.md
-// rounds at least one value up rather than to nearest (the walker thigh, r 0.056 and 0.48 m
-// long, is 5.4646 kg by that formula; facts.md says 5.47), so half a unit would be too tight.
+// Masses (docs/reference.md §4.3-4.6, 6: inferred there as exact capsule/sphere volume x
+// density). The tolerance is one unit of the last digit that page shows (0.01 kg for "5.47",
+// 0.1 kg for "33.5"): MuJoCo 2.2 computes capsule volume exactly as pi r^2 L + 4/3 pi r^3, but
+// the page rounds at least one value up rather than to nearest (the walker thigh, r 0.056 and
+// 0.48 m long, is 5.4646 kg by that formula; the page says 5.47), so half a unit would be too
+// tight.
 
 void expect_mass(const mjModel* m, const std::string& body, double facts, double unit) {
   const int b = body_id(m, body);
@@ -363,7 +364,7 @@ TEST_F(MorphologyTest, MassesMatchTheFactsInferredMasses) {
 }
 
 // ---------------------------------------------------------------------------------------------
-// Joints, gears and options (facts.md 4.2-4.6, 6).
+// Joints, gears and options (docs/reference.md §4.2-4.6, 6).
 
 void expect_hinge(const mjModel* m, const std::string& body, double lo, double hi,
                   double gear) {
@@ -458,12 +459,16 @@ TEST_F(MorphologyTest, HumanoidJointsGearsAndOptions) {
     const std::string s = side;
     const bool right = s == "right";
     expect_hinge(m.get(), s + "_thigh", deg(-110), deg(20), 150);
-    expect_dof(m.get(), s + "_thigh", 1.0, 5.0, 20.0);
+    // gym's per-joint armatures and the reference's right/left asymmetries (hip armature, knee
+    // stiffness), which override the default armature 1.
+    expect_dof(m.get(), s + "_thigh", right ? 0.008 : 0.01, 5.0, 20.0);
     expect_hinge(m.get(), s + "_shin", deg(-160), deg(-2), 100);
+    expect_dof(m.get(), s + "_shin", 0.006, 1.0, right ? 0.0 : 1.0);
+    expect_dof(m.get(), s + "_upper_arm", 0.006, 1.0, 1.0);
     expect_hinge(m.get(), s + "_upper_arm", right ? deg(-85) : deg(-60), right ? deg(60) : deg(85),
                  12.5);
     expect_hinge(m.get(), s + "_lower_arm", deg(-90), deg(50), 12.5);
-    expect_dof(m.get(), s + "_lower_arm", 1.0, 1.0, 0.0);
+    expect_dof(m.get(), s + "_lower_arm", 0.0028, 1.0, 0.0);
   }
   // Planar: every limb hinge turns about the y axis.
   for (int j = 3; j < m->njnt; ++j) {
@@ -507,7 +512,7 @@ TEST_F(MorphologyTest, NerveNetJointsGearsAndOptions) {
       expect_dof(m.get(), limb, hopper ? 1.0 : 0.01, hopper ? 1.0 : 0.1, 0.0);
     }
   }
-  // The sites the NerveNet terminations read (facts.md 6).
+  // The sites the NerveNet terminations read (docs/reference.md §6).
   ModelPtr ostrich = compiled("nervenet_ostrich");
   EXPECT_GE(mj_name2id(ostrich.get(), mjOBJ_SITE, "head"), 0);
   ModelPtr half = compiled("nervenet_halfcheetah");
@@ -526,8 +531,8 @@ TEST_F(MorphologyTest, FrameSkipAndControlTimestep) {
 }
 
 // ---------------------------------------------------------------------------------------------
-// Variants remove limbs only (facts.md 4.1): every kept body, geom, joint and motor has the
-// full model's attributes, bit for bit.
+// Variants remove limbs only (docs/reference.md §4.1): every kept body, geom, joint and motor has
+// the full model's attributes, bit for bit.
 
 void expect_same_body(const mjModel* v, const mjModel* f, int bv, int bf) {
   const std::string name = body_name(v, bv);
@@ -604,8 +609,8 @@ TEST_F(MorphologyTest, VariantsKeepOnlyBodiesOfTheirFullModelWithIdenticalAttrib
   EXPECT_EQ(variants, 12 + 15 + 8);
 }
 
-// The hoppers add or remove a segment instead (facts.md 4.6): hopper_5 is hopper_4 raised by
-// 0.5 m plus a lower_leg like its leg; hopper_3 has no leg, its foot at the thigh's end.
+// The hoppers add or remove a segment instead (docs/reference.md §4.6): hopper_5 is hopper_4 raised
+// by 0.5 m plus a lower_leg like its leg; hopper_3 has no leg, its foot at the thigh's end.
 TEST_F(MorphologyTest, HoppersAddOrRemoveOneSegment) {
   ModelPtr h3 = compiled("hopper_3"), h4 = compiled("hopper_4"), h5 = compiled("hopper_5");
   auto geom_z = [](const mjModel* m, const char* body) {
@@ -631,7 +636,7 @@ TEST_F(MorphologyTest, HoppersAddOrRemoveOneSegment) {
 }
 
 // ---------------------------------------------------------------------------------------------
-// Suites (facts.md 4.1: AM training directories and AM held-out files).
+// Suites (docs/reference.md §4.1: AM training directories and AM held-out files).
 
 TEST_F(MorphologyTest, SuitesHaveTheListedMembers) {
   const std::vector<std::string> walkers = {"walker_2_main", "walker_4_main", "walker_5_main",
@@ -697,10 +702,10 @@ TEST_F(MorphologyTest, SuitesHaveTheListedMembers) {
 }
 
 // ---------------------------------------------------------------------------------------------
-// Limb types on the real body names (facts.md 3.1).
+// Limb types on the real body names (docs/reference.md §3.1).
 
 TEST_F(MorphologyTest, LimbTypeRulesGiveTheFactsOneHots) {
-  // slot per body name, -1 = the all-zero vector; written from facts.md 3.1.
+  // slot per body name, -1 = the all-zero vector; written from docs/reference.md §3.1.
   const std::map<std::string, int> walker = {{"torso", 0}, {"left1", 1},  {"right1", 1},
                                              {"left2", 2}, {"right2", 2}, {"left3", 3},
                                              {"right3", 3}};
@@ -754,7 +759,7 @@ TEST_F(MorphologyTest, LimbTypeRulesGiveTheFactsOneHots) {
 }
 
 // ---------------------------------------------------------------------------------------------
-// Task rules and reset noise (facts.md 3.2, 4.7, 6).
+// Task rules and reset noise (docs/reference.md §3.2, 4.7, 6).
 
 TEST_F(MorphologyTest, TaskRulesAndResetNoise) {
   for (const std::string variant : {"main", "flipped"}) {
@@ -773,7 +778,7 @@ TEST_F(MorphologyTest, TaskRulesAndResetNoise) {
       EXPECT_EQ(m.smp_flipped, variant == "flipped");
       EXPECT_EQ(m.rules.max_episode_steps, 1000);
     }
-    // Flipped XMLs are the main ones (facts.md 3.4); only the model name differs.
+    // Flipped XMLs are the main ones (docs/reference.md §3.4); only the model name differs.
     std::string main_xml = named("walker_5_main").mjcf, flipped_xml = named("walker_5_flipped").mjcf;
     main_xml.replace(main_xml.find("walker_5_main"), 13, "walker_5_flipped");
     EXPECT_EQ(main_xml, flipped_xml);
@@ -944,19 +949,39 @@ class TempDir {
 TEST_F(MorphologyTest, UserFilesLoadByPathWithGenericOrBorrowedRules) {
   TempDir dir;
   const Morphology walker = named("walker_4_main");
+  // A walker_4_main body under another name: no named morphology has the name; the body tree is
+  // walker_4_main's, so its rules (with its lowered healthy band) apply.
   const std::string path = dir.write("my_walker.xml", walker.mjcf);
   std::string error;
   std::optional<Morphology> m = resolve_morphology(path, &error);
   ASSERT_TRUE(m) << error;
-  EXPECT_EQ(m->family, Family::kCustom);
+  EXPECT_EQ(m->family, Family::kWalker);
+  EXPECT_EQ(m->rules_source, "walker_4_main (same body tree)");
   EXPECT_EQ(m->name, path);
   EXPECT_EQ(m->source_path, path);
   EXPECT_EQ(m->mjcf, walker.mjcf);
   EXPECT_EQ(m->limb_names, walker.limb_names);
   EXPECT_EQ(m->parents, walker.parents);
-  EXPECT_EQ(m->rules.min_height.value_or(-1), 0.8);  // generic walker-like rules
+  EXPECT_EQ(m->rules.min_height.value_or(-1), walker.rules.min_height.value_or(-2));
   EXPECT_EQ(m->type_slots, 4);
   EXPECT_EQ(limb_type_slot(m->limb_types, "torso"), 0);
+  EXPECT_TRUE(m->load_notes.empty());
+
+  // A body of no named morphology and no family: the generic walker-like rules.
+  std::string custom_text = walker.mjcf;
+  for (const char* limb : {"left1", "left2", "right1"}) {
+    const std::string from = std::string("\"") + limb + "\"";
+    const std::string to = std::string("\"my_") + limb + "\"";
+    for (size_t at = custom_text.find(from); at != std::string::npos;
+         at = custom_text.find(from, at + to.size()))
+      custom_text.replace(at, from.size(), to);
+  }
+  const std::string custom_path = dir.write("creature.xml", custom_text);
+  m = resolve_morphology(custom_path, &error);
+  ASSERT_TRUE(m) << error;
+  EXPECT_EQ(m->family, Family::kCustom);
+  EXPECT_EQ(m->rules_source, "custom (generic walker-like rules)");
+  EXPECT_EQ(m->rules.min_height.value_or(-1), 0.8);
 
   std::optional<Morphology> like = load_morphology_file(path, &error, Family::kHopper);
   ASSERT_TRUE(like) << error;

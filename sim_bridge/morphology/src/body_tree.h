@@ -1,6 +1,6 @@
 // The body tree of an MJCF document, read without MuJoCo: body names in document (pre-)order and
 // each body's parent. Internal to the morphology part; MuJoCo orders bodies the same way, so the
-// env can check these against the compiled model (facts.md 3.4).
+// env can check these against the compiled model (docs/reference.md §3.4).
 #pragma once
 
 #include <string>

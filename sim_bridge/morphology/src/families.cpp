@@ -1,10 +1,11 @@
-// The families' full models. Numbers are the reference's (facts.md 4.3-4.6 and 6; the hopper and
-// three NerveNet files were also read in the reference repositories). Where facts.md is silent
-// (walker body frames, humanoid contact flags and elbow axis, the NerveNet HalfCheetah's and
-// HalfHumanoid's layout), docs/morphologies.md says what was chosen and why.
+// The families, one definition each (families.h). Every number of a model is the reference's:
+// its body files compile to the same MuJoCo model (tests/sim_bridge/reference_bodies_test.cpp
+// holds them to the reference files' compiled figures); docs/reference.md §4 and §6 describe
+// the bodies, docs/morphologies.md lists them.
 #include "families.h"
 
 #include <algorithm>
+#include <cstdlib>
 
 namespace amorph::sim::detail {
 namespace {
@@ -88,40 +89,45 @@ Element capsule(const std::string& name, const std::string& fromto, const char* 
 }
 
 // ---------------------------------------------------------------------------------------------
-// walker (facts.md 4.3): a 0.6 m torso and two 3-segment legs, coincident in the x-z plane.
-// Body frames follow the reference hopper's convention: torso at the root hinge, thigh at its
-// top, shin and foot at their geom's midpoint.
+// walker (docs/reference.md §4.3): a 0.6 m torso and two 3-segment legs, coincident in the x-z
+// plane. Every body frame sits at the top of its geom (the torso's at z 1.6, the shins' at
+// 0.52, the feet's at their heel, x 0), as the reference files place them; the root hinge is
+// at 1.25. The numbers are written as the reference writes them (0.05600000000000001 is
+// Python's 0.07 * 0.8), and the right leg's upper geoms are named "right1", "right2" there.
 ModelSpec walker_full() {
   ModelSpec m;
   m.compiler = global_compiler();
-  m.defaults = {joint({{"armature", "0.01"}, {"damping", "0.1"}, {"limited", "true"}}),
+  m.defaults = {joint({{"armature", "0.01"}, {"damping", ".1"}, {"limited", "true"}}),
                 geom({{"conaffinity", "0"},
                       {"condim", "3"},
                       {"contype", "1"},
                       {"density", "1000"},
-                      {"friction", "0.7 0.1 0.1"}})};
+                      {"friction", ".7 .1 .1"}})};
   m.option = {{"integrator", "RK4"}, {"timestep", "0.002"}};
   m.world = {light(), floor("40 40 40")};
-  BodySpec torso{"torso", "", {{"pos", "0 0 1.25"}}, global_root(1.25)};
+  BodySpec torso{"torso", "", {{"pos", "0 0 1.6"}}, global_root(1.25)};
   torso.elements.push_back(capsule("torso_geom", "0 0 1.6 0 0 1.0", "0.07", "0.9"));
   m.bodies.push_back(torso);
+  struct Segment {
+    const char *suffix, *pos, *fromto, *radius;
+    double top;  // z of the body frame and its hinge [m]
+  };
+  const Segment segments[] = {{"1", "0 0 1.0", "0 0 1.0 0 0 0.52", "0.05600000000000001", 1.0},
+                              {"2", "0 0 0.52", "0 0 0.52 0 0 0.136", "0.044800000000000006", 0.52},
+                              {"3", "0 0 0.136", "0 0 0.136 0.2 0 0.136", "0.06", 0.136}};
   for (const std::string side : {"left", "right"}) {
-    const std::string thigh = side + "1", shin = side + "2", foot = side + "3";
-    m.bodies.push_back({thigh,
-                        "torso",
-                        {{"pos", "0 0 1.0"}},
-                        {hinge(thigh + "_joint", 0, 0, 1.0, "-75 75"),
-                         capsule(thigh + "_geom", "0 0 1.0 0 0 0.52", "0.056", "0.9")}});
-    m.bodies.push_back({shin,
-                        thigh,
-                        {{"pos", "0 0 0.328"}},
-                        {hinge(shin + "_joint", 0, 0, 0.52, "-75 75"),
-                         capsule(shin + "_geom", "0 0 0.52 0 0 0.136", "0.0448", "0.9")}});
-    m.bodies.push_back({foot,
-                        shin,
-                        {{"pos", "0.1 0 0.136"}},
-                        {hinge(foot + "_joint", 0, 0, 0.136, "-75 75"),
-                         capsule(foot + "_geom", "0 0 0.136 0.2 0 0.136", "0.06", "0.9")}});
+    std::string parent = "torso";
+    for (const Segment& s : segments) {
+      const std::string name = side + s.suffix;
+      const bool bare_geom_name = side == "right" && name != "right3";
+      m.bodies.push_back(
+          {name,
+           parent,
+           {{"pos", s.pos}},
+           {capsule(bare_geom_name ? name : name + "_geom", s.fromto, s.radius, "0.9"),
+            hinge(name + "_joint", 0, 0, s.top, "-75 75")}});
+      parent = name;
+    }
   }
   for (size_t i = 1; i < m.bodies.size(); ++i)
     m.motors.push_back(motor(m.bodies[i].name + "_joint", "100"));
@@ -129,8 +135,8 @@ ModelSpec walker_full() {
 }
 
 // ---------------------------------------------------------------------------------------------
-// cheetah (facts.md 4.4): gym's HalfCheetah geometry in radians and local coordinates, without
-// its settotalmass, so masses come from density 1000.
+// cheetah (docs/reference.md §4.4): gym's HalfCheetah geometry in radians and local coordinates,
+// without its settotalmass, so masses come from density 1000.
 ModelSpec cheetah_full() {
   ModelSpec m;
   m.compiler = {{"angle", "radian"}, {"coordinate", "local"}, {"inertiafromgeom", "true"}};
@@ -148,6 +154,7 @@ ModelSpec cheetah_full() {
                       {"solref", "0.02 1"}}),
                 {"motor", {{"ctrllimited", "true"}, {"ctrlrange", "-1 1"}}}};
   m.option = {{"gravity", "0 0 -9.81"}, {"timestep", "0.01"}};
+  m.size = {{"nstack", "300000"}, {"nuser_geom", "1"}};  // gym's: one (zero) user value per geom
   m.world = {light(), floor("40 40 40")};
   const Attributes free{{"armature", "0"},
                         {"damping", "0"},
@@ -215,11 +222,14 @@ ModelSpec cheetah_full() {
 }
 
 // ---------------------------------------------------------------------------------------------
-// humanoid_2d (facts.md 4.5): gym's Humanoid made planar; degrees, local coordinates. The feet
-// and hands are geoms of the shins and lower arms, so 9 bodies.
+// humanoid_2d (docs/reference.md §4.5): gym's Humanoid made planar; degrees, local coordinates
+// (MuJoCo's default, so the reference writes no coordinate attribute). The feet and hands are
+// geoms of the shins and lower arms, so 9 bodies. gym's per-joint armatures and stiffnesses, its
+// lean of the waist geoms (x -0.01 / -0.02, a 0.23-degree tilt) and the right/left asymmetries
+// (hip armature 0.008 / 0.01, knee stiffness 0 / 1) are the reference's, kept as they are.
 ModelSpec humanoid_full() {
   ModelSpec m;
-  m.compiler = {{"angle", "degree"}, {"coordinate", "local"}, {"inertiafromgeom", "true"}};
+  m.compiler = {{"angle", "degree"}, {"inertiafromgeom", "true"}};
   m.defaults = {joint({{"armature", "1"}, {"damping", "1"}, {"limited", "true"}}),
                 geom({{"conaffinity", "0"},
                       {"condim", "3"},
@@ -253,16 +263,18 @@ ModelSpec humanoid_full() {
               {"size", "0.07"},
               {"type", "capsule"}}),
         geom({{"name", "head"}, {"pos", "0 0 .19"}, {"size", ".09"}, {"type", "sphere"}}),
-        geom({{"fromto", "0 -.06 -.12 0 .06 -.12"},
+        geom({{"fromto", "-.01 -.06 -.12 -.01 .06 -.12"},
               {"name", "uwaist"},
               {"size", "0.06"},
               {"type", "capsule"}}),
-        geom({{"fromto", "0 -.06 -.26 0 .06 -.26"},
+        geom({{"fromto", "-.01 -.06 -0.260 -.01 .06 -0.260"},
               {"name", "lwaist"},
+              {"quat", "1.000 0 -0.002 0"},
               {"size", "0.06"},
               {"type", "capsule"}}),
-        geom({{"fromto", "0 -.07 -.425 0 .07 -.425"},
+        geom({{"fromto", "-.02 -.07 -0.425 -.02 .07 -0.425"},
               {"name", "butt"},
+              {"quat", "1.000 0 -0.002 0"},
               {"size", "0.09"},
               {"type", "capsule"}})}});
   // Legs: right at -y, left at +y; gym's 1 cm sideways lean of the thigh is kept.
@@ -271,7 +283,8 @@ ModelSpec humanoid_full() {
     m.bodies.push_back({side + "_thigh",
                         "torso",
                         {{"pos", right ? "0 -0.1 -0.465" : "0 0.1 -0.465"}},
-                        {joint({{"axis", "0 1 0"},
+                        {joint({{"armature", right ? "0.0080" : "0.01"},
+                                {"axis", "0 1 0"},
                                 {"damping", "5"},
                                 {"name", side + "_hip_y"},
                                 {"pos", "0 0 0"},
@@ -285,11 +298,19 @@ ModelSpec humanoid_full() {
     m.bodies.push_back({side + "_shin",
                         side + "_thigh",
                         {{"pos", right ? "0 0.01 -0.403" : "0 -0.01 -0.403"}},
-                        {joint({{"axis", "0 -1 0"},
-                                {"name", side + "_knee"},
-                                {"pos", "0 0 .02"},
-                                {"range", "-160 -2"},
-                                {"type", "hinge"}}),
+                        {joint(right ? Attributes{{"armature", "0.0060"},
+                                                  {"axis", "0 -1 0"},
+                                                  {"name", side + "_knee"},
+                                                  {"pos", "0 0 .02"},
+                                                  {"range", "-160 -2"},
+                                                  {"type", "hinge"}}
+                                     : Attributes{{"armature", "0.0060"},
+                                                  {"axis", "0 -1 0"},
+                                                  {"name", side + "_knee"},
+                                                  {"pos", "0 0 .02"},
+                                                  {"range", "-160 -2"},
+                                                  {"stiffness", "1"},
+                                                  {"type", "hinge"}}),
                          geom({{"fromto", "0 0 0 0 0 -.3"},
                                {"name", side + "_shin1"},
                                {"size", "0.049"},
@@ -305,10 +326,12 @@ ModelSpec humanoid_full() {
     m.bodies.push_back({side + "_upper_arm",
                         "torso",
                         {{"pos", right ? "0 -0.17 0.06" : "0 0.17 0.06"}},
-                        {joint({{"axis", "0 -1 0"},
+                        {joint({{"armature", "0.0060"},
+                                {"axis", "0 -1 0"},
                                 {"name", side + "_shoulder1"},
                                 {"pos", "0 0 0"},
                                 {"range", right ? "-85 60" : "-60 85"},
+                                {"stiffness", "1"},
                                 {"type", "hinge"}}),
                          geom({{"fromto", right ? "0 0 0 .16 -.16 -.16" : "0 0 0 .16 .16 -.16"},
                                {"name", side + "_uarm1"},
@@ -318,10 +341,12 @@ ModelSpec humanoid_full() {
         {side + "_lower_arm",
          side + "_upper_arm",
          {{"pos", right ? ".18 -.18 -.18" : ".18 .18 -.18"}},
-         {joint({{"axis", "0 -1 0"},
+         {joint({{"armature", "0.0028"},
+                 {"axis", "0 -1 0"},
                  {"name", side + "_elbow"},
                  {"pos", "0 0 0"},
                  {"range", "-90 50"},
+                 {"stiffness", "0"},
                  {"type", "hinge"}}),
           geom({{"fromto", right ? "0.01 0.01 0.01 .17 .17 .17" : "0.01 -0.01 0.01 .17 -.17 .17"},
                 {"name", side + "_larm"},
@@ -349,8 +374,8 @@ ModelSpec humanoid_full() {
 }
 
 // ---------------------------------------------------------------------------------------------
-// hopper (facts.md 4.6): gym's Hopper generalised to any number of shank segments. The torso
-// rises 0.5 m per shank beyond the first, so the foot stays at z = 0.1 (hopper_4, hopper_5);
+// hopper (docs/reference.md §4.6): gym's Hopper generalised to any number of shank segments. The
+// torso rises 0.5 m per shank beyond the first, so the foot stays at z = 0.1 (hopper_4, hopper_5);
 // with no shank (hopper_3) the foot hangs at the thigh's end, 0.6 m up, as in the reference.
 bool hopper_model(const std::vector<std::string>& chain, ModelSpec* out, std::string* error) {
   if (chain.size() < 2 || chain.front() != "thigh" || chain.back() != "foot") {
@@ -410,7 +435,7 @@ bool hopper_model(const std::vector<std::string>& chain, ModelSpec* out, std::st
 }
 
 // ---------------------------------------------------------------------------------------------
-// NerveNet walkers (facts.md 6), adapted by AM from NerveNet.
+// NerveNet walkers (docs/reference.md §6), adapted by AM from NerveNet.
 ModelSpec nervenet_base() {
   ModelSpec m;
   m.compiler = global_compiler();
@@ -496,6 +521,7 @@ void nervenet_cheetah_trunk(BodySpec& torso) {
   torso.elements.push_back(site("back", ".5 0 1.05"));
 }
 
+// A capsule of the NerveNet cheetahs' trunk, neck and head (density 500).
 Element cheetah_head_geom(const char* name, const char* fromto) {
   return geom({{"density", "500"},
                {"fromto", fromto},
@@ -520,21 +546,23 @@ ModelSpec nervenet_fullcheetah() {
   return m;
 }
 
-// Reconstructed (the file is not in the index): the full cheetah's trunk, its neck and head on
-// a hinged "headbody" whose "tip" site must stay above 1.2 m, one leg at each end of the spine.
-// Total mass 31.4 kg as facts.md infers.
+// The half cheetah: the spine alone (no cross-bars), the "front"/"back" sites at its ends, a
+// hinged "headbody" with an upright 0.6 m neck whose top carries the "tip" site that must stay
+// above 1.2 m, and one leg at each end of the spine.
 ModelSpec nervenet_halfcheetah() {
   ModelSpec m = nervenet_base();
   BodySpec torso = nervenet_torso();
-  nervenet_cheetah_trunk(torso);
+  torso.elements.push_back(cheetah_head_geom("torso", "-.5 0 1.05 .5 0 1.05"));
+  torso.elements.push_back(site("front", "-.5 0 1.05"));
+  torso.elements.push_back(site("back", ".5 0 1.05"));
   m.bodies.push_back(torso);
   m.bodies.push_back(
       {"headbody",
        "torso",
        {{"pos", ".5 0 1.05"}},
        {hinge("neckjoint", 0.5, 0, 1.05, "-50 50"),
-        cheetah_head_geom("neck", ".5 0 1.05 .7 0 1.25"),
-        cheetah_head_geom("head", ".7 0 1.25 .8 0 1.15"), site("tip", ".7 0 1.25")}});
+        cheetah_head_geom("neck", ".5 0 1.05 .5 0 1.65"),
+        cheetah_head_geom("head", ".5 0 1.65 .8 0 1.46"), site("tip", ".5 0 1.65")}});
   nervenet_leg(m, 1, 0.5, 0, "100");
   nervenet_leg(m, 2, -0.5, 0, "100");
   m.motors.push_back(motor("neckjoint", "100"));
@@ -551,8 +579,7 @@ ModelSpec nervenet_hopper() {
   return m;
 }
 
-// Reconstructed (the file is not in the index): a walker2d with two hopper legs in the plane;
-// total mass 28.0 kg as facts.md infers.
+// A walker2d with two hopper legs in the plane (28.0 kg in all).
 ModelSpec nervenet_halfhumanoid() {
   ModelSpec m = nervenet_base();
   BodySpec torso = nervenet_torso();
@@ -563,149 +590,179 @@ ModelSpec nervenet_halfhumanoid() {
   return m;
 }
 
-bool full_model(Family family, ModelSpec* out, std::string* error) {
-  switch (family) {
-    case Family::kWalker: *out = walker_full(); return true;
-    case Family::kCheetah: *out = cheetah_full(); return true;
-    case Family::kHumanoid2d: *out = humanoid_full(); return true;
-    case Family::kHopper: return hopper_model({"thigh", "leg", "foot"}, out, error);
-    case Family::kNerveNetOstrich: *out = nervenet_ostrich(); return true;
-    case Family::kNerveNetHalfCheetah: *out = nervenet_halfcheetah(); return true;
-    case Family::kNerveNetFullCheetah: *out = nervenet_fullcheetah(); return true;
-    case Family::kNerveNetHopper: *out = nervenet_hopper(); return true;
-    case Family::kNerveNetHalfHumanoid: *out = nervenet_halfhumanoid(); return true;
-    case Family::kCustom: break;
-  }
-  *error = "the custom family has no generated model (load a file instead)";
-  return false;
-}
-
-}  // namespace
-
-bool build_model(Family family, const std::vector<std::string>& limbs, ModelSpec* out,
-                 std::string* error) {
-  if (family == Family::kHopper) {
-    if (limbs.empty()) return hopper_model({"thigh", "leg", "foot"}, out, error);
-    return hopper_model(limbs, out, error);
-  }
-  ModelSpec full;
-  if (!full_model(family, &full, error)) return false;
+// A builder that keeps a subset of one full model (every family but the hopper).
+template <ModelSpec (*Full)()>
+bool subset_of(const std::vector<std::string>& limbs, ModelSpec* out, std::string* error) {
   if (limbs.empty()) {
-    *out = std::move(full);
+    *out = Full();
     return true;
   }
-  return keep_bodies(full, limbs, out, error);
+  return keep_bodies(Full(), limbs, out, error);
 }
 
-std::vector<std::string> full_model_limbs(Family family) {
+bool hopper_builder(const std::vector<std::string>& chain, ModelSpec* out, std::string* error) {
+  return hopper_model(chain.empty() ? std::vector<std::string>{"thigh", "leg", "foot"} : chain, out,
+                      error);
+}
+
+std::vector<std::string> limbs_of(ModelBuilder build) {
   ModelSpec full;
   std::string error;
   std::vector<std::string> names;
-  if (!full_model(family, &full, &error)) return names;
+  if (!build({}, &full, &error)) return names;
   for (size_t i = 1; i < full.bodies.size(); ++i) names.push_back(full.bodies[i].name);
   return names;
 }
 
-TaskRules family_rules(Family family) {
+FamilyDefinition named(const char* name, ModelBuilder build) {
+  FamilyDefinition f;
+  f.name = name;
+  f.build = build;
+  return f;
+}
+
+// The walkers' healthy band: rootz in (0.8, 2.0), |rooty| < 1 (the short named variants lower
+// the band, morphology.cpp).
+TaskRules walker_like_rules() {
   TaskRules r;  // alive 1, ctrl 1e-3, terminates, 1000 steps
-  switch (family) {
-    case Family::kWalker:
-    case Family::kNerveNetHalfHumanoid:
-    case Family::kCustom:
-      r.min_height = 0.8;
-      r.max_height = 2.0;
-      r.max_abs_angle = 1.0;
-      break;
-    case Family::kNerveNetOstrich:
-      r.min_height = 0.8;
-      r.max_height = 2.0;
-      r.max_abs_angle = 1.0;
-      r.site_heights = {{"head", 1.1}};
-      break;
-    case Family::kCheetah:
-      r.alive_bonus = 0.0;
-      r.ctrl_cost = 0.1;
-      r.terminates = false;
-      break;
-    case Family::kHumanoid2d:
-      r.min_height = 0.4;
-      r.max_height = 2.1;
-      r.max_abs_angle = 1.0;
-      break;
-    case Family::kHopper:
-      r.require_finite_bounded_state = true;
-      r.min_height = 0.6;
-      r.max_abs_angle = 1.0;
-      break;
-    case Family::kNerveNetHopper:
-      r.require_finite_bounded_state = true;
-      r.min_height = 0.7;
-      r.max_abs_angle = 0.2;
-      break;
-    case Family::kNerveNetHalfCheetah:
-      r.ctrl_cost = 0.1;
-      r.require_finite_bounded_state = true;
-      r.site_heights = {{"tip", 1.2}, {"front", 0.7}, {"back", 0.7}};
-      break;
-    case Family::kNerveNetFullCheetah:
-      r.ctrl_cost = 0.1;
-      r.require_finite_bounded_state = true;
-      r.site_heights = {{"front", 0.7}, {"back", 0.7}};
-      break;
-  }
+  r.min_height = 0.8;
+  r.max_height = 2.0;
+  r.max_abs_angle = 1.0;
   return r;
 }
 
-std::vector<LimbTypeRule> family_limb_types(Family family) {
-  switch (family) {
-    case Family::kWalker: return {{"torso", 0}, {"1", 1}, {"2", 2}, {"3", 3}};
-    case Family::kCheetah: return {{"torso", 0}, {"thigh", 1}, {"shin", 2}, {"foot", 3}};
-    case Family::kHopper: return {{"torso", 0}, {"thigh", 1}, {"leg", 2}, {"foot", 3}};
-    // The reference's strings are joint names: no humanoid body matches (facts.md 3.1).
-    case Family::kHumanoid2d: return {{"hip", 0}, {"knee", 1}, {"shoulder", 2}, {"elbow", 3}};
-    case Family::kNerveNetOstrich:
-    case Family::kNerveNetHopper:
-    case Family::kNerveNetHalfHumanoid:
-      return {{"torso", 0}, {"thigh", 1}, {"leg", 2}, {"foot", 3}, {"head", 4}, {"tail", 5}};
-    // 'shin' matches no NerveNet body (they are leg_k), nor does anything match 'headbody'.
-    case Family::kNerveNetHalfCheetah:
-    case Family::kNerveNetFullCheetah:
-      return {{"torso", 0}, {"thigh", 1}, {"shin", 2}, {"foot", 3}};
-    case Family::kCustom: return {{"torso", 0}, {"thigh", 1}, {"shin", 2}, {"leg", 2}, {"foot", 3}};
-  }
-  return {};
+const std::vector<LimbTypeRule> kNerveNetLimbTypes = {{"torso", 0}, {"thigh", 1}, {"leg", 2},
+                                                      {"foot", 3},  {"head", 4},  {"tail", 5}};
+// The NerveNet cheetahs' rules test 'shin', but their shanks are leg_k, and nothing matches
+// 'headbody' (docs/reference.md §6): all-zero types there unless the intended rules are asked for.
+const std::vector<LimbTypeRule> kNerveNetCheetahLimbTypes = {
+    {"torso", 0}, {"thigh", 1}, {"shin", 2}, {"foot", 3}};
+const std::vector<LimbTypeRule> kNerveNetCheetahIntendedLimbTypes = {
+    {"torso", 0}, {"thigh", 1}, {"leg", 2}, {"foot", 3}, {"head", 4}};
+
+FamilyDefinition walker_family() {
+  FamilyDefinition f = named("walker", subset_of<walker_full>);
+  f.rules = walker_like_rules();
+  f.limb_types = {{"torso", 0}, {"1", 1}, {"2", 2}, {"3", 3}};
+  return f;
 }
 
-std::vector<LimbTypeRule> family_intended_limb_types(Family family) {
-  switch (family) {
-    // The body that carries the hip, knee, shoulder, elbow joint gets that slot; the torso none.
-    case Family::kHumanoid2d:
-      return {{"thigh", 0}, {"shin", 1}, {"upper_arm", 2}, {"lower_arm", 3}};
-    case Family::kNerveNetHalfCheetah:
-    case Family::kNerveNetFullCheetah:
-      return {{"torso", 0}, {"thigh", 1}, {"leg", 2}, {"foot", 3}, {"head", 4}};
-    default: return {};
-  }
+FamilyDefinition cheetah_family() {
+  FamilyDefinition f = named("cheetah", subset_of<cheetah_full>);
+  f.rules.alive_bonus = 0.0;
+  f.rules.ctrl_cost = 0.1;
+  f.rules.terminates = false;
+  f.limb_types = {{"torso", 0}, {"thigh", 1}, {"shin", 2}, {"foot", 3}};
+  f.reset_noise = ResetNoise::kCheetah;
+  return f;
 }
 
-int family_type_slots(Family family) {
-  switch (family) {
-    case Family::kNerveNetOstrich:
-    case Family::kNerveNetHalfCheetah:
-    case Family::kNerveNetFullCheetah:
-    case Family::kNerveNetHopper:
-    case Family::kNerveNetHalfHumanoid: return 6;
-    default: return 4;
-  }
+FamilyDefinition humanoid_family() {
+  FamilyDefinition f = named("humanoid_2d", subset_of<humanoid_full>);
+  f.rules.min_height = 0.4;
+  f.rules.max_height = 2.1;
+  f.rules.max_abs_angle = 1.0;
+  // The reference's strings are joint names: no humanoid body matches (docs/reference.md §3.1).
+  f.limb_types = {{"hip", 0}, {"knee", 1}, {"shoulder", 2}, {"elbow", 3}};
+  // The body that carries the hip, knee, shoulder, elbow joint gets that slot; the torso none.
+  f.intended_limb_types = {{"thigh", 0}, {"shin", 1}, {"upper_arm", 2}, {"lower_arm", 3}};
+  return f;
 }
 
-ResetNoise family_reset_noise(Family family) {
+FamilyDefinition hopper_family() {
+  FamilyDefinition f = named("hopper", hopper_builder);
+  f.rules.require_finite_bounded_state = true;
+  f.rules.min_height = 0.6;
+  f.rules.max_abs_angle = 1.0;
+  f.limb_types = {{"torso", 0}, {"thigh", 1}, {"leg", 2}, {"foot", 3}};
+  return f;
+}
+
+FamilyDefinition nervenet_family(const char* name, ModelBuilder build) {
+  FamilyDefinition f = named(name, build);
+  f.type_slots = 6;
+  f.limb_types = kNerveNetLimbTypes;
+  return f;
+}
+
+FamilyDefinition nervenet_ostrich_family() {
+  FamilyDefinition f = nervenet_family("nervenet_ostrich", subset_of<nervenet_ostrich>);
+  f.rules = walker_like_rules();
+  f.rules.site_heights = {{"head", 1.1}};
+  return f;
+}
+
+FamilyDefinition nervenet_halfcheetah_family() {
+  FamilyDefinition f = nervenet_family("nervenet_halfcheetah", subset_of<nervenet_halfcheetah>);
+  f.rules.ctrl_cost = 0.1;
+  f.rules.require_finite_bounded_state = true;
+  f.rules.site_heights = {{"tip", 1.2}, {"front", 0.7}, {"back", 0.7}};
+  f.limb_types = kNerveNetCheetahLimbTypes;
+  f.intended_limb_types = kNerveNetCheetahIntendedLimbTypes;
+  f.reset_noise = ResetNoise::kCheetah;
+  return f;
+}
+
+FamilyDefinition nervenet_fullcheetah_family() {
+  FamilyDefinition f = nervenet_family("nervenet_fullcheetah", subset_of<nervenet_fullcheetah>);
+  f.rules.ctrl_cost = 0.1;
+  f.rules.require_finite_bounded_state = true;
+  f.rules.site_heights = {{"front", 0.7}, {"back", 0.7}};
+  f.limb_types = kNerveNetCheetahLimbTypes;
+  f.intended_limb_types = kNerveNetCheetahIntendedLimbTypes;
+  f.reset_noise = ResetNoise::kCheetah;
+  return f;
+}
+
+FamilyDefinition nervenet_hopper_family() {
+  FamilyDefinition f = nervenet_family("nervenet_hopper", subset_of<nervenet_hopper>);
+  f.rules.require_finite_bounded_state = true;
+  f.rules.min_height = 0.7;
+  f.rules.max_abs_angle = 0.2;
+  return f;
+}
+
+FamilyDefinition nervenet_halfhumanoid_family() {
+  FamilyDefinition f = nervenet_family("nervenet_halfhumanoid", subset_of<nervenet_halfhumanoid>);
+  f.rules = walker_like_rules();
+  return f;
+}
+
+// A user's file of no known family: walker-like rules and the common limb-type words.
+FamilyDefinition custom_family() {
+  FamilyDefinition f = named("custom", nullptr);
+  f.rules = walker_like_rules();
+  f.limb_types = {{"torso", 0}, {"thigh", 1}, {"shin", 2}, {"leg", 2}, {"foot", 3}};
+  return f;
+}
+
+FamilyDefinition with_limbs(FamilyDefinition f) {
+  if (f.build) f.limbs = limbs_of(f.build);
+  return f;
+}
+
+}  // namespace
+
+const FamilyDefinition& family_definition(Family family) {
   switch (family) {
-    case Family::kCheetah:
-    case Family::kNerveNetHalfCheetah:
-    case Family::kNerveNetFullCheetah: return ResetNoise::kCheetah;
-    default: return ResetNoise::kUniform;
+#define AMORPH_FAMILY(value, make)                                 \
+  case Family::value: {                                            \
+    static const FamilyDefinition definition = with_limbs(make()); \
+    return definition;                                             \
   }
+    AMORPH_FAMILY(kWalker, walker_family)
+    AMORPH_FAMILY(kCheetah, cheetah_family)
+    AMORPH_FAMILY(kHumanoid2d, humanoid_family)
+    AMORPH_FAMILY(kHopper, hopper_family)
+    AMORPH_FAMILY(kNerveNetOstrich, nervenet_ostrich_family)
+    AMORPH_FAMILY(kNerveNetHalfCheetah, nervenet_halfcheetah_family)
+    AMORPH_FAMILY(kNerveNetFullCheetah, nervenet_fullcheetah_family)
+    AMORPH_FAMILY(kNerveNetHopper, nervenet_hopper_family)
+    AMORPH_FAMILY(kNerveNetHalfHumanoid, nervenet_halfhumanoid_family)
+    AMORPH_FAMILY(kCustom, custom_family)
+#undef AMORPH_FAMILY
+  }
+  std::abort();  // unreachable: `family` holds a value outside the enum
 }
 
 }  // namespace amorph::sim::detail

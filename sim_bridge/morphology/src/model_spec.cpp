@@ -70,6 +70,11 @@ std::string write_mjcf(const ModelSpec& spec, const std::string& model_name) {
   out += "  <option";
   append_attributes(out, spec.option);
   out += "/>\n";
+  if (!spec.size.empty()) {
+    out += "  <size";
+    append_attributes(out, spec.size);
+    out += "/>\n";
+  }
   out += "  <worldbody>\n";
   for (const Element& e : spec.world) append_element(out, e, 4);
   for (size_t i = 0; i < spec.bodies.size(); ++i)

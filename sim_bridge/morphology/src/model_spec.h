@@ -2,8 +2,8 @@
 // from which the MJCF text is written. Internal to the morphology part.
 //
 // Why data and not templates: a variant is the full model with some bodies removed, so every
-// kept body keeps exactly the attributes it has in the full model (facts.md 4.1, "variants
-// remove limbs only"), and the writer is the only place that knows MJCF syntax.
+// kept body keeps exactly the attributes it has in the full model (docs/reference.md §4.1,
+// "variants remove limbs only"), and the writer is the only place that knows MJCF syntax.
 #pragma once
 
 #include <string>
@@ -29,7 +29,8 @@ struct BodySpec {
   std::vector<Element> elements;  // joints, geoms, sites, in document order
 };
 
-// <motor joint="..." .../>: the joint names a body's hinge (one motor per limb, facts.md 3.3).
+// <motor joint="..." .../>: the joint names a body's hinge (one motor per limb, docs/reference.md
+// §3.3).
 struct MotorSpec {
   std::string joint;
   Attributes attributes;  // besides joint: gear, ctrlrange, ...
@@ -39,6 +40,7 @@ struct ModelSpec {
   Attributes compiler;
   std::vector<Element> defaults;  // children of the top-level <default>
   Attributes option;
+  Attributes size;                // <size .../>: memory and user-data sizes; empty: none written
   std::vector<Element> world;     // <worldbody> elements before the torso: light, floor
   std::vector<BodySpec> bodies;   // pre-order, torso first; parents name earlier bodies
   std::vector<MotorSpec> motors;  // <actuator> children in order

@@ -9,6 +9,7 @@
 
 #include "body_tree.h"
 #include "families.h"
+#include "mjcf_file.h"
 
 namespace amorph::sim {
 namespace {
@@ -115,24 +116,32 @@ bool finish(Morphology& m, Family rules_of, std::string* error) {
   if (!detail::scan_body_tree(m.mjcf, &tree, error)) return false;
   m.limb_names = std::move(tree.names);
   m.parents = std::move(tree.parents);
-  m.type_slots = detail::family_type_slots(rules_of);
-  m.limb_types = detail::family_limb_types(rules_of);
-  m.intended_limb_types = detail::family_intended_limb_types(rules_of);
-  m.rules = detail::family_rules(rules_of);
-  m.reset_noise = detail::family_reset_noise(rules_of);
-  m.frame_skip = 4;  // every reference env, hard-coded in ModularEnv.__init__ (facts.md 4.2)
+  const detail::FamilyDefinition& family = detail::family_definition(rules_of);
+  m.type_slots = family.type_slots;
+  m.limb_types = family.limb_types;
+  m.intended_limb_types = family.intended_limb_types;
+  m.rules = family.rules;
+  m.reset_noise = family.reset_noise;
+  m.frame_skip =
+      4;  // every reference env, hard-coded in ModularEnv.__init__ (docs/reference.md §4.2)
   return true;
 }
 
 std::optional<Morphology> generate(const std::string& name, Family family,
                                    const std::vector<std::string>& limbs, std::string* error) {
+  const detail::FamilyDefinition& definition = detail::family_definition(family);
+  if (!definition.build) {
+    *error = "the custom family has no generated model (load a file instead)";
+    return std::nullopt;
+  }
   detail::ModelSpec spec;
-  if (!detail::build_model(family, limbs, &spec, error)) return std::nullopt;
+  if (!definition.build(limbs, &spec, error)) return std::nullopt;
   Morphology m;
   m.name = name;
   m.family = family;
   m.mjcf = detail::write_mjcf(spec, name);
   if (!finish(m, family, error)) return std::nullopt;
+  m.rules_source = std::string("family ") + definition.name;
   return m;
 }
 
@@ -162,8 +171,9 @@ std::vector<std::string> concat(std::initializer_list<std::vector<std::string>> 
   return all;
 }
 
-// facts.md 4.1: train = the directories AM's scripts pass as --custom_xml, test = the files in
-// AM's xmls/ that no training directory holds (its zero-shot set). Hoppers and NerveNet have none.
+// docs/reference.md §4.1: train = the directories AM's scripts pass as --custom_xml, test = the
+// files in AM's xmls/ that no training directory holds (its zero-shot set). Hoppers and NerveNet
+// have none.
 const std::vector<Suite>& suites() {
   static const std::vector<Suite> all = [] {
     const std::vector<std::string> walkers = {"walker_2_main", "walker_4_main", "walker_5_main",
@@ -215,21 +225,7 @@ constexpr Family kAllFamilies[] = {Family::kWalker,
 
 }  // namespace
 
-const char* to_string(Family family) {
-  switch (family) {
-    case Family::kWalker: return "walker";
-    case Family::kCheetah: return "cheetah";
-    case Family::kHumanoid2d: return "humanoid_2d";
-    case Family::kHopper: return "hopper";
-    case Family::kNerveNetOstrich: return "nervenet_ostrich";
-    case Family::kNerveNetHalfCheetah: return "nervenet_halfcheetah";
-    case Family::kNerveNetFullCheetah: return "nervenet_fullcheetah";
-    case Family::kNerveNetHopper: return "nervenet_hopper";
-    case Family::kNerveNetHalfHumanoid: return "nervenet_halfhumanoid";
-    case Family::kCustom: return "custom";
-  }
-  return "unknown";
-}
+const char* to_string(Family family) { return detail::family_definition(family).name; }
 
 std::optional<Family> family_from_string(const std::string& name) {
   for (Family f : kAllFamilies)
@@ -246,6 +242,7 @@ std::optional<Morphology> find_morphology(const std::string& name) {
     if (line.min_height) m->rules.min_height = line.min_height;
     if (line.max_height) m->rules.max_height = line.max_height;
     m->smp_flipped = line.smp_flipped;
+    m->rules_source = name;
     return m;
   }
   return std::nullopt;
@@ -280,7 +277,46 @@ std::optional<Morphology> make_morphology(Family family, const std::vector<std::
   return m;
 }
 
-std::vector<std::string> family_limbs(Family family) { return detail::full_model_limbs(family); }
+std::vector<std::string> family_limbs(Family family) {
+  return detail::family_definition(family).limbs;
+}
+
+namespace {
+
+// The named morphology whose body tree (names and parents) is `m`'s, or nullopt.
+std::optional<Morphology> same_tree(const std::string& name, const Morphology& m) {
+  std::optional<Morphology> named = find_morphology(name);
+  if (named && named->limb_names == m.limb_names && named->parents == m.parents) return named;
+  return std::nullopt;
+}
+
+// A family whose full model has every limb of `m` (names only): its rules fit the file.
+std::optional<Family> family_by_limbs(const Morphology& m) {
+  for (Family f : kAllFamilies) {
+    const std::vector<std::string>& limbs = detail::family_definition(f).limbs;
+    if (limbs.empty() || m.limb_names.size() < 2 || m.limb_names[0] != "torso") continue;
+    bool all = true;
+    for (size_t i = 1; i < m.limb_names.size() && all; ++i)
+      all = std::find(limbs.begin(), limbs.end(), m.limb_names[i]) != limbs.end();
+    if (all) return f;
+  }
+  return std::nullopt;
+}
+
+// Takes the task of `named` (rules, limb types, noise, SMP's flip) for a file of its body.
+void adopt_rules(Morphology& m, const Morphology& named, const std::string& why) {
+  m.family = named.family;
+  m.type_slots = named.type_slots;
+  m.limb_types = named.limb_types;
+  m.intended_limb_types = named.intended_limb_types;
+  m.rules = named.rules;
+  m.reset_noise = named.reset_noise;
+  m.frame_skip = named.frame_skip;
+  m.smp_flipped = named.smp_flipped;
+  m.rules_source = named.name + " (" + why + ")";
+}
+
+}  // namespace
 
 std::optional<Morphology> load_morphology_file(const std::string& path, std::string* error,
                                                std::optional<Family> like) {
@@ -289,20 +325,50 @@ std::optional<Morphology> load_morphology_file(const std::string& path, std::str
     if (error) *error = "cannot use MJCF file '" + path + "': " + message;
     return std::nullopt;
   };
-  std::error_code ec;
-  if (std::filesystem::is_directory(path, ec)) return failed("it is a directory");
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return failed(std::strerror(errno));
-  std::ostringstream text;
-  text << in.rdbuf();
-  if (in.bad()) return failed("read error");
+  detail::MjcfFile file;
+  if (!detail::read_mjcf_file(path, &file, &why)) return failed(why);
   Morphology m;
   m.name = path;
   m.family = like.value_or(Family::kCustom);
-  m.mjcf = text.str();
-  m.source_path = path;
+  m.mjcf = std::move(file.text);
+  if (!file.rewritten) m.source_path = path;
+  m.load_notes = std::move(file.notes);
   if (!finish(m, m.family, &why)) return failed(why);
+  if (like) {
+    m.rules_source = std::string("family ") + to_string(*like) + " (asked for)";
+    return m;
+  }
+  // The task comes from, in order: the named morphology of the file's name when the body trees
+  // agree; a named morphology of the same body tree; a family that has all its limbs; custom.
+  const std::string stem = std::filesystem::path(path).stem().string();
+  if (std::optional<Morphology> named = same_tree(stem, m)) {
+    adopt_rules(m, *named, "file name");
+    return m;
+  }
+  if (find_morphology(stem))
+    m.load_notes.push_back("the file is named like '" + stem +
+                           "' but its body tree differs, so that morphology's rules do not apply");
+  for (const std::string& name : morphology_names())
+    if (std::optional<Morphology> named = same_tree(name, m)) {
+      adopt_rules(m, *named, "same body tree");
+      return m;
+    }
+  if (std::optional<Family> family = family_by_limbs(m)) {
+    if (!finish(m, *family, &why)) return failed(why);
+    m.family = *family;
+    m.rules_source = std::string("family ") + to_string(*family) + " (limb names)";
+    return m;
+  }
+  m.rules_source = "custom (generic walker-like rules)";
   return m;
+}
+
+std::string loading_report(const Morphology& m) {
+  // A file's rules_source always says why in parentheses; a named or one-line variant's does not.
+  if (m.rules_source.find('(') == std::string::npos) return "";
+  std::string report = m.name + ": task rules of " + m.rules_source + "\n";
+  for (const std::string& note : m.load_notes) report += m.name + ": " + note + "\n";
+  return report;
 }
 
 std::optional<Morphology> resolve_morphology(const std::string& name_or_path, std::string* error) {
@@ -346,9 +412,12 @@ std::optional<std::vector<std::string>> suite_morphologies(const std::string& su
   for (const Suite& s : suites()) {
     if (suite != s.name) continue;
     switch (split) {
-      case Split::kTrain: return s.train;
-      case Split::kTest: return s.test;
-      case Split::kAll: return concat({s.train, s.test});
+      case Split::kTrain:
+        return s.train;
+      case Split::kTest:
+        return s.test;
+      case Split::kAll:
+        return concat({s.train, s.test});
     }
   }
   return std::nullopt;

@@ -4,8 +4,8 @@
 // (walker, cheetah, humanoid_2d, hopper, the five NerveNet walkers), their named variants (which
 // limbs a variant keeps is one line of configuration), the suites with the paper's training and
 // zero-shot test lists, and per variant the reward / termination / reset rules and the limb-type
-// vocabulary of its tokens (../shared/reference/facts.md sections 3 and 4). docs/morphologies.md
-// lists the families, their limbs, the suites, and where we had to choose what facts.md leaves
+// vocabulary of its tokens (docs/reference.md §3 and §4). docs/morphologies.md
+// lists the families, their limbs, the suites, and where we had to choose what the reference leaves
 // open.
 //
 // Ownership: every function returns values (a Morphology owns its MJCF text); nothing refers to
@@ -39,7 +39,7 @@ enum class Family {
 const char* to_string(Family family);
 std::optional<Family> family_from_string(const std::string& name);
 
-// Noise added to the initial state at every reset (facts.md 3.2).
+// Noise added to the initial state at every reset (docs/reference.md §3.2).
 enum class ResetNoise {
   kUniform,  // qpos += U(-0.005, 0.005), qvel += U(-0.005, 0.005)
   kCheetah,  // qpos += U(-0.1, 0.1), qvel += 0.1 * N(0, 1)
@@ -51,8 +51,8 @@ struct SiteHeightCheck {
   double min_z = 0;  // [m], exclusive
 };
 
-// How a step is scored and when an episode ends (facts.md 4.7). height = qpos[1] (rootz),
-// angle = qpos[2] (rooty), x = qpos[0] (rootx).
+// How a step is scored and when an episode ends (docs/reference.md §4.7).
+// height = qpos[1] (rootz), angle = qpos[2] (rooty), x = qpos[0] (rootx).
 struct TaskRules {
   // reward = (x_after - x_before) / dt + alive_bonus - ctrl_cost * sum(a^2)
   double alive_bonus = 1.0;
@@ -89,12 +89,18 @@ struct Morphology {
   ResetNoise reset_noise = ResetNoise::kUniform;
   int frame_skip = 4;
   // SMP treats walker_*_flipped specially (parents[0] = -2: the root's child-slot order is
-  // reversed, facts.md 3.4); its MJCF is the main variant's, so only this flag tells them apart.
+  // reversed, docs/reference.md §3.4); its MJCF is the main variant's, so only this flag tells them
+  // apart.
   bool smp_flipped = false;
   // Filled from the generated MJCF: bodies in XML pre-order, torso first, and their parents (-1
   // for the torso). The env checks these against what MuJoCo compiles.
   std::vector<std::string> limb_names;
   std::vector<int> parents;
+  // Where the task rules came from: "walker_7_main", "walker_7_main (file name)", "family
+  // cheetah (limb names)", "custom (generic walker-like rules)", ...
+  std::string rules_source;
+  // A file's tolerances, one line each (an include left out, "0.13/2" read as 0.065); else empty.
+  std::vector<std::string> load_notes;
 
   int features_per_limb() const { return 15 + type_slots; }
 };
@@ -122,6 +128,10 @@ std::vector<std::string> family_limbs(Family family);
 std::optional<Morphology> load_morphology_file(const std::string& path, std::string* error,
                                                std::optional<Family> like = std::nullopt);
 
+// For a morphology loaded from a file: where its task rules came from, then each tolerance the
+// loader applied, one line each, every line ending in '\n'; "" for a named or generated one.
+std::string loading_report(const Morphology& m);
+
 // A name, a path, or a one-line variant: a path is anything containing '/' or ending in ".xml";
 // "FAMILY:LIMB,LIMB,..." (e.g. "cheetah:bthigh,fthigh,fshin") is make_morphology's line.
 // An unknown name's error carries a "did you mean" suggestion.
@@ -130,9 +140,10 @@ std::optional<Morphology> resolve_morphology(const std::string& name_or_path, st
 // The slot the rules give `body_name` (first matching substring), or -1 for the all-zero type.
 int limb_type_slot(const std::vector<LimbTypeRule>& rules, const std::string& body_name);
 
-// Suites (facts.md 4.1): "walker++", "humanoid++", "cheetah++", "hopper++", "walker-humanoid++",
-// "walker-humanoid-hopper++", "cheetah-walker-humanoid++", "cheetah-walker-humanoid-hopper++",
-// "nervenet-walkers". Train = AM's training directories, test = AM's held-out files.
+// Suites (docs/reference.md §4.1): "walker++", "humanoid++", "cheetah++", "hopper++",
+// "walker-humanoid++", "walker-humanoid-hopper++", "cheetah-walker-humanoid++",
+// "cheetah-walker-humanoid-hopper++", "nervenet-walkers". Train = AM's training directories, test =
+// AM's held-out files.
 enum class Split { kTrain, kTest, kAll };
 std::vector<std::string> suite_names();
 // The suite's morphologies for a split (kAll: train then test); nullopt for an unknown suite.
