@@ -1,5 +1,9 @@
 // amorph act --policy FILE --tokens FILE|-: one robot's actions from its tokens, as text.
+#include <sys/stat.h>
+
+#include <cerrno>
 #include <cstdio>
+#include <cstring>
 #include <fstream>
 #include <iostream>
 
@@ -31,6 +35,20 @@ int run_act(int argc, char** argv) {
   if (source == "-") {
     tokens = read_text_tokens(std::cin, c.features_per_token);
   } else {
+    // A regular file (a pipe goes through '-'), opened only after that is known.
+    struct stat st {};
+    if (::stat(source.c_str(), &st) != 0) {
+      std::fprintf(stderr, "amorph act: tokens file '%s': %s\n", source.c_str(),
+                   std::strerror(errno));
+      return 1;
+    }
+    if (!S_ISREG(st.st_mode)) {
+      std::fprintf(stderr,
+                   "amorph act: tokens file '%s': not a regular file (pipe tokens in through "
+                   "'--tokens -')\n",
+                   source.c_str());
+      return 1;
+    }
     std::ifstream in(source);
     if (!in) {
       std::fprintf(stderr, "amorph act: cannot open tokens file '%s'\n", source.c_str());

@@ -54,8 +54,9 @@ int run_inspect(int argc, char** argv) {
   const Policy& p = *r.policy;
   const NetworkConfig& c = p.config();
   const PolicyMetadata& m = p.metadata();
-  char crc[16];
+  char crc[16], file_crc[16];
   std::snprintf(crc, sizeof crc, "%08x", p.weights_crc32());
+  std::snprintf(file_crc, sizeof file_crc, "%08x", p.file_crc32());
 
   if (args.set("--json")) {
     Json j;
@@ -73,6 +74,7 @@ int run_inspect(int argc, char** argv) {
     j.end_object();
     j.field("parameters", static_cast<long long>(c.parameter_count()));
     j.field("weights_crc32", crc);
+    j.field("file_crc32", file_crc);
     j.key("metadata").begin_object();
     j.field("role", m.role);
     j.key("trained_on").begin_array();
@@ -97,8 +99,8 @@ int run_inspect(int argc, char** argv) {
   }
 
   std::printf("%s\n", path.c_str());
-  std::printf("  format            %u.%u, %zu bytes, weights crc32 %s (verified)\n",
-              p.format_major(), p.format_minor(), p.file_size(), crc);
+  std::printf("  format            %u.%u, %zu bytes, file crc32 %s, weights crc32 %s (verified)\n",
+              p.format_major(), p.format_minor(), p.file_size(), file_crc, crc);
   std::printf("network\n");
   std::printf("  tokens            %d features, layout '%s'\n", c.features_per_token,
               c.token_layout.c_str());

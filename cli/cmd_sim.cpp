@@ -18,6 +18,7 @@ namespace {
 
 std::atomic<bool> g_stop{false};
 void on_stop_signal(int) { g_stop.store(true); }
+constexpr int kExitInterrupted = 130;  // 128 + SIGINT, as shells report it
 
 void drops_json(Json& j, const uint64_t (&drops)[node::kDropReasons]) {
   j.begin_object();
@@ -43,7 +44,8 @@ int run_sim(int argc, char** argv) {
       "\"dropped\"}], \"control_steps\", \"overruns\", \"wall_s\", ...}; \"return\" is the sum of\n"
       "rewards over the run; rtt_* are null when nothing was answered; \"all\" pools every robot\n"
       "(steps, deadline_misses, miss_rate, rtt_p50/p99/p999/max_us). SIGINT/SIGTERM end the run\n"
-      "early with a summary. Use udpm only with ttl=0 inside a network namespace (docs/lcm.md).");
+      "early with a summary (exit status 130). Exit status 1 when a robot got no answer at all.\n"
+      "Use udpm only with ttl=0 inside a network namespace (docs/lcm.md).");
   args.option("--envs", "A,B,...", "morphology names or MJCF paths, one robot each", "", true);
   args.option("--rate", "HZ", "control steps per second (wall clock)", "500");
   args.option("--seconds", "S", "run length, with --rate the number of steps", "10");
@@ -151,6 +153,18 @@ int run_sim(int argc, char** argv) {
                   r.steps ? 100.0 * r.deadline_misses / r.steps : 0.0, p.p50, p.p99, p.max,
                   r.total_return);
     }
+  }
+  // Exit status: 130 after SIGINT/SIGTERM (like `amorph train`), 1 when a robot was never
+  // answered (no policy node, or none that serves it), else 0.
+  if (g_stop.load()) return kExitInterrupted;
+  long long unanswered = 0;
+  for (const sim::RobotReport& r : report.robots) unanswered += r.steps > 0 && r.answered == 0;
+  if (unanswered > 0) {
+    std::fprintf(stderr,
+                 "amorph sim: %lld of %zu robots got no answer at all: is a policy node "
+                 "('amorph serve') running on this LCM URL, serving these bodies?\n",
+                 unanswered, report.robots.size());
+    return 1;
   }
   return 0;
 }

@@ -14,6 +14,7 @@ struct Command {
 int run_inspect(int argc, char** argv);
 int run_act(int argc, char** argv);
 int run_bench(int argc, char** argv);
+int run_upgrade(int argc, char** argv);  // cmd_upgrade.cpp: an older policy file in the current format
 #ifdef AMORPH_HAVE_LCM
 int run_serve(int argc, char** argv);  // cmd_serve.cpp: the LCM policy node
 #endif

@@ -14,6 +14,8 @@ const Command kCommands[] = {
     {"act", "run a policy on tokens from a file or stdin, one action per limb out", run_act},
     {"bench", "measure act() latency (p50/p99/p99.9/max) and GFLOP/s on a pinned thread",
      run_bench},
+    {"upgrade", "check a policy file of an older format and write it in the current one",
+     run_upgrade},
 #ifdef AMORPH_HAVE_LCM
     {"serve", "the policy node: answer robots' observations with actions over LCM", run_serve},
 #endif

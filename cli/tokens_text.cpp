@@ -2,17 +2,62 @@
 
 #include <cerrno>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <sstream>
 
 namespace amorph::cli {
 
+namespace {
+
+// A word from the input, fit for a message: at most 32 characters, non-printable bytes as \xNN.
+std::string shown(const std::string& word) {
+  std::string out;
+  for (size_t i = 0; i < word.size() && i < 32; ++i) {
+    const unsigned char ch = static_cast<unsigned char>(word[i]);
+    if (ch >= 32 && ch < 127) {
+      out += static_cast<char>(ch);
+    } else {
+      char hex[8];
+      std::snprintf(hex, sizeof hex, "\\x%02x", ch);
+      out += hex;
+    }
+  }
+  return word.size() > 32 ? out + "...(" + std::to_string(word.size()) + " characters)" : out;
+}
+
+// One line of at most kMaxTokenLineChars characters; false at the end of input. A longer line
+// sets *too_long and stops reading there (so /dev/zero cannot fill the memory).
+bool bounded_line(std::istream& in, std::string& line, bool* too_long) {
+  line.clear();
+  *too_long = false;
+  std::streambuf* buf = in.rdbuf();
+  for (;;) {
+    const int c = buf->sbumpc();
+    if (c == std::char_traits<char>::eof()) return !line.empty();
+    if (c == '\n') return true;
+    if (line.size() >= kMaxTokenLineChars) {
+      *too_long = true;
+      return true;
+    }
+    line += static_cast<char>(c);
+  }
+}
+
+}  // namespace
+
 TextTokens read_text_tokens(std::istream& in, int features) {
   TextTokens t;
   std::string line;
   int line_no = 0;
-  while (std::getline(in, line)) {
+  bool too_long = false;
+  while (bounded_line(in, line, &too_long)) {
     ++line_no;
+    if (too_long) {
+      t.error = "line " + std::to_string(line_no) + " is longer than " +
+                std::to_string(kMaxTokenLineChars) + " characters";
+      return t;
+    }
     size_t first = line.find_first_not_of(" \t\r");
     if (first == std::string::npos || line[first] == '#') continue;
     std::istringstream fields(line);
@@ -24,11 +69,11 @@ TextTokens read_text_tokens(std::istream& in, int features) {
       char* end = nullptr;
       float v = std::strtof(word.c_str(), &end);
       if (*end != '\0' || end == word.c_str()) {
-        t.error = "line " + std::to_string(line_no) + ": '" + word + "' is not a number";
+        t.error = "line " + std::to_string(line_no) + ": '" + shown(word) + "' is not a number";
         return t;
       }
       if (!std::isfinite(v) || errno == ERANGE) {
-        t.error = "line " + std::to_string(line_no) + ": '" + word +
+        t.error = "line " + std::to_string(line_no) + ": '" + shown(word) +
                   "' is not a finite float (NaN, infinity or out of range)";
         return t;
       }
@@ -39,7 +84,10 @@ TextTokens read_text_tokens(std::istream& in, int features) {
                 " numbers (one limb's token), got " + std::to_string(count);
       return t;
     }
-    ++t.limbs;
+    if (++t.limbs > kMaxTokenLimbs) {
+      t.error = "more than " + std::to_string(kMaxTokenLimbs) + " limbs (lines of numbers)";
+      return t;
+    }
   }
   if (in.bad()) t.error = "read error";
   else if (t.limbs == 0) t.error = "no tokens: expected one line of numbers per limb";

@@ -18,6 +18,7 @@ import datetime
 import math
 import os
 import re
+import struct
 import subprocess
 import sys
 import tempfile
@@ -29,7 +30,8 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "pyt
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 SCHEMA = os.path.join(HERE, "..", "schemas", "policy.fbs")
-FORMAT_MAJOR, FORMAT_MINOR = 1, 0
+FORMAT_MAJOR, FORMAT_MINOR = 1, 1
+FILE_CRC32_VOFFSET = 4 + 2 * 6  # Policy.file_crc32 is the table's 7th field (schemas/policy.fbs)
 VERSION = "torch_to_amorph 1.0"
 
 
@@ -216,9 +218,21 @@ def serialize(config, tensors, metadata, schema):
     Policy.AddTensors(b, tensors_off)
     Policy.AddWeightsCrc32(b, crc)
     Policy.AddMetadata(b, metadata_off)
+    Policy.AddFileCrc32(b, 0xFFFFFFFF)  # a non-default placeholder, so the field is stored
     root = Policy.End(b)
     b.Finish(root, file_identifier=b"AMPH")
-    return bytes(b.Output())
+    return stamp_file_crc32(bytearray(b.Output()))
+
+
+def stamp_file_crc32(buf):
+    """Stores the CRC-32 of the whole buffer, read with the file_crc32 field as zero, in it."""
+    root = struct.unpack_from("<I", buf, 0)[0]
+    vtable = root - struct.unpack_from("<i", buf, root)[0]
+    field = struct.unpack_from("<H", buf, vtable + FILE_CRC32_VOFFSET)[0]
+    assert field != 0, "the file_crc32 field was not stored"
+    struct.pack_into("<I", buf, root + field, 0)
+    struct.pack_into("<I", buf, root + field, zlib.crc32(bytes(buf)))
+    return bytes(buf)
 
 
 def load_state_dict(path):

@@ -1,9 +1,14 @@
 // Loading and verifying policy files. Every check the hot path relies on happens here.
 #include "amorph/policy.h"
 
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <cerrno>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
-#include <fstream>
 #include <map>
 #include <sstream>
 
@@ -58,7 +63,25 @@ LoadResult fail(LoadError error, std::string message) {
   return r;
 }
 
+// Text from a file, fit for a message: at most `max` characters, non-printable bytes as \xNN.
+std::string printable(std::string_view text, size_t max = 64) {
+  std::string out;
+  for (size_t i = 0; i < text.size(); ++i) {
+    if (out.size() >= max) return out + "...(" + std::to_string(text.size()) + " bytes)";
+    const unsigned char ch = static_cast<unsigned char>(text[i]);
+    if (ch >= 32 && ch < 127) {
+      out += static_cast<char>(ch);
+    } else {
+      char hex[8];
+      std::snprintf(hex, sizeof hex, "\\x%02x", ch);
+      out += hex;
+    }
+  }
+  return out;
+}
+
 std::string shape_string(const std::vector<uint32_t>& shape) {
+  if (shape.size() > 8) return "(" + std::to_string(shape.size()) + " dimensions)";
   std::string s = "(";
   for (size_t i = 0; i < shape.size(); ++i) s += (i ? " x " : "") + std::to_string(shape[i]);
   return s + ")";
@@ -70,6 +93,14 @@ std::string validate_config(const NetworkConfig& c) {
   auto bad = [](const char* field, long long value, const char* rule) {
     return std::string(field) + " = " + std::to_string(value) + ": " + rule;
   };
+  // A float's own range: finite and within [lo, hi] (the schema comments name these).
+  auto out_of = [](const char* field, float value, double lo, double hi) -> std::string {
+    if (std::isfinite(value) && value >= lo && value <= hi) return "";
+    char text[160];
+    std::snprintf(text, sizeof text, "%s = %g: must be finite and in [%g, %g]", field,
+                  static_cast<double>(value), lo, hi);
+    return text;
+  };
   if (c.features_per_token < 1 || c.features_per_token > 1024)
     return bad("features_per_token", c.features_per_token, "must be in 1..1024");
   if (c.d_model < 1 || c.d_model > 4096) return bad("d_model", c.d_model, "must be in 1..4096");
@@ -79,39 +110,72 @@ std::string validate_config(const NetworkConfig& c) {
   if (c.layers < 0 || c.layers > 64) return bad("layers", c.layers, "must be in 0..64");
   if (c.outputs_per_token < 1 || c.outputs_per_token > 1024)
     return bad("outputs_per_token", c.outputs_per_token, "must be in 1..1024");
-  if (!std::isfinite(c.encoder_scale)) return "encoder_scale is not finite";
-  if (!std::isfinite(c.output_scale)) return "output_scale is not finite";
-  if (!(c.layer_norm_eps > 0.0f) || !std::isfinite(c.layer_norm_eps))
-    return "layer_norm_eps must be a finite number > 0";
+  if (std::string why = out_of("encoder_scale", c.encoder_scale, 1e-3, 1e3); !why.empty())
+    return why;
+  if (std::string why = out_of("output_scale", c.output_scale, 1e-6, 1e6); !why.empty())
+    return why;
+  if (std::string why = out_of("layer_norm_eps", c.layer_norm_eps, 1e-12, 0.1); !why.empty())
+    return why;
+  if (c.token_layout.size() > kMaxTokenLayoutChars)
+    return bad("token_layout length", static_cast<long long>(c.token_layout.size()),
+               "must be at most 64 characters");
+  for (char ch : c.token_layout)
+    if (ch < 32 || ch > 126) return "token_layout holds a non-printable character";
   return "";
 }
 
 // Builds a Policy from bytes already known to be a verified AMPH flatbuffer.
 struct PolicyLoader {
+  using AlignedBytes = std::unique_ptr<float[], void (*)(float*)>;
   static LoadResult load(const void* data, size_t size, const LoadOptions& options);
+  // `block` is 64-byte aligned and holds `size` bytes; the Policy keeps it.
+  static LoadResult load_owned(AlignedBytes block, size_t size, const LoadOptions& options);
   static void pack(Policy& policy, const detail::KernelSet& kernels);
 };
 
-LoadResult PolicyLoader::load(const void* data, size_t size, const LoadOptions& options) {
+namespace {
+
+// The bytes of a file or buffer in a 64-byte aligned block: tensors are aligned relative to the
+// buffer start, so the block must start on a 64-byte boundary for them to be usable in place.
+using AlignedBytes = std::unique_ptr<float[], void (*)(float*)>;
+AlignedBytes aligned_block(size_t size) {
+  return AlignedBytes(detail::aligned_alloc_floats((size + 3) / 4), detail::aligned_free_floats);
+}
+
+// The checks that need only the first eight bytes: size and file identifier.
+LoadResult check_header(const void* data, size_t size) {
   if (data == nullptr || size < 8)
     return fail(LoadError::kNotAPolicyFile,
                 "the buffer is " + std::to_string(size) + " bytes, too short to be a policy file");
-  if (!fb::PolicyBufferHasIdentifier(data)) {
-    std::string id(static_cast<const char*>(data) + 4, 4);
-    for (char& ch : id)
-      if (ch < 32 || ch > 126) ch = '?';
+  if (!fb::PolicyBufferHasIdentifier(data))
     return fail(LoadError::kNotAPolicyFile,
-                "file identifier is '" + id + "', expected '" + fb::PolicyIdentifier() +
+                "file identifier is '" +
+                    printable(std::string_view(static_cast<const char*>(data) + 4, 4)) +
+                    "', expected '" + fb::PolicyIdentifier() +
                     "': this is not an amorph policy file");
-  }
-  if (size > (size_t{1} << 31))
-    return fail(LoadError::kCorrupt, "the buffer is larger than 2 GiB");
+  if (size > kMaxPolicyFileBytes)
+    return fail(LoadError::kCorrupt, "the buffer is " + std::to_string(size) +
+                                         " bytes, over the limit of " +
+                                         std::to_string(kMaxPolicyFileBytes));
+  return {};
+}
 
+}  // namespace
+
+LoadResult PolicyLoader::load(const void* data, size_t size, const LoadOptions& options) {
+  if (LoadResult header = check_header(data, size); header.error != LoadError::kNone)
+    return header;
+  AlignedBytes copy = aligned_block(size);
+  std::memcpy(copy.get(), data, size);
+  return load_owned(std::move(copy), size, options);
+}
+
+LoadResult PolicyLoader::load_owned(AlignedBytes block, size_t size, const LoadOptions& options) {
+  if (LoadResult header = check_header(block.get(), size); header.error != LoadError::kNone)
+    return header;
   std::shared_ptr<Policy> policy(new Policy());
-  // Tensors are aligned relative to the buffer start, so the copy starts on a 64-byte boundary.
-  policy->file_copy_.reset(detail::aligned_alloc_floats((size + 3) / 4));
+  policy->file_copy_ = std::move(block);
   auto* bytes = reinterpret_cast<uint8_t*>(policy->file_copy_.get());
-  std::memcpy(bytes, data, size);
   policy->file_size_ = size;
 
   flatbuffers::Verifier verifier(bytes, size, /*max_depth=*/64, /*max_tables=*/1000000);
@@ -122,11 +186,38 @@ LoadResult PolicyLoader::load(const void* data, size_t size, const LoadOptions& 
 
   policy->format_major_ = root->format_major();
   policy->format_minor_ = root->format_minor();
+  const std::string version =
+      std::to_string(root->format_major()) + "." + std::to_string(root->format_minor());
   if (root->format_major() == 0 || root->format_major() > kFormatMajor)
     return fail(LoadError::kUnsupportedVersion,
-                "format version " + std::to_string(root->format_major()) + "." +
-                    std::to_string(root->format_minor()) + " is not supported (this reader: " +
+                "format version " + version + " is not supported (this reader: " +
                     std::to_string(kFormatMajor) + ".x)");
+  // Every byte that changes behaviour is checked before any of it is used: the whole-file CRC
+  // (1.1 on). A 1.0 file's CRC covers only the weights.
+  const bool weights_only = root->format_major() == 1 && root->format_minor() == 0;
+  if (weights_only && !options.allow_weights_only_checksum)
+    return fail(LoadError::kUnsupportedVersion,
+                "format 1.0: its checksum covers the weights only, not the configuration, so a "
+                "damaged file could load as a different network. 'amorph upgrade FILE NEW' "
+                "checks its weights and writes it as format " +
+                    std::to_string(kFormatMajor) + "." + std::to_string(kFormatMinor));
+  if (!weights_only) {
+    const uint8_t* field = reinterpret_cast<const flatbuffers::Table*>(root)->GetAddressOf(
+        fb::Policy::VT_FILE_CRC32);
+    if (field == nullptr)
+      return fail(LoadError::kCorrupt,
+                  "format " + version + " without its whole-file checksum (file_crc32)");
+    const uint32_t stored = flatbuffers::ReadScalar<uint32_t>(field);
+    const uint32_t computed =
+        file_crc32_skipping(bytes, size, static_cast<size_t>(field - bytes));
+    if (stored != computed) {
+      std::ostringstream msg;
+      msg << std::hex << "file checksum mismatch: stored crc32 0x" << stored << ", computed 0x"
+          << computed << " (the file is corrupted)";
+      return fail(LoadError::kChecksumMismatch, msg.str());
+    }
+    policy->file_crc32_ = stored;
+  }
 
   const fb::NetworkConfig* fc = root->config();
   NetworkConfig& c = policy->config_;
@@ -180,28 +271,29 @@ LoadResult PolicyLoader::load(const void* data, size_t size, const LoadOptions& 
   for (const fb::Tensor* ft : *root->tensors()) {
     TensorView view;
     view.name = ft->name()->str();
+    const std::string shown = printable(view.name);
     view.shape.assign(ft->shape()->begin(), ft->shape()->end());
     view.data = std::span<const float>(ft->data()->data(), ft->data()->size());
     if (policy->find_tensor(view.name))
-      return fail(LoadError::kUnexpectedTensor, "tensor '" + view.name + "' appears twice");
+      return fail(LoadError::kUnexpectedTensor, "tensor '" + shown + "' appears twice");
     auto it = expected.find(view.name);
     if (it == expected.end())
       return fail(LoadError::kUnexpectedTensor,
-                  "tensor '" + view.name + "' is not part of this network configuration");
+                  "tensor '" + shown + "' is not part of this network configuration");
     if (view.shape != it->second)
-      return fail(LoadError::kShapeMismatch, "tensor '" + view.name + "' has shape " +
+      return fail(LoadError::kShapeMismatch, "tensor '" + shown + "' has shape " +
                                                  shape_string(view.shape) + ", expected " +
                                                  shape_string(it->second));
     size_t count = 1;
     for (uint32_t d : view.shape) count *= d;
     if (view.data.size() != count)
-      return fail(LoadError::kShapeMismatch, "tensor '" + view.name + "' holds " +
+      return fail(LoadError::kShapeMismatch, "tensor '" + shown + "' holds " +
                                                  std::to_string(view.data.size()) +
                                                  " floats, its shape " + shape_string(view.shape) +
                                                  " needs " + std::to_string(count));
     if ((reinterpret_cast<const uint8_t*>(view.data.data()) - bytes) % 64 != 0)
       return fail(LoadError::kMisalignedTensor,
-                  "tensor '" + view.name + "' data is not 64-byte aligned in the file");
+                  "tensor '" + shown + "' data is not 64-byte aligned in the file");
     crc = crc32(view.data.data(), view.data.size_bytes(), crc);
     policy->tensors_.push_back(std::move(view));
   }
@@ -294,18 +386,48 @@ LoadResult Policy::load_buffer(const void* data, size_t size, const LoadOptions&
 }
 
 LoadResult Policy::load_file(const std::string& path, const LoadOptions& options) {
-  std::ifstream in(path, std::ios::binary | std::ios::ate);
-  if (!in) return fail(LoadError::kFileUnreadable, "cannot open '" + path + "'");
-  std::streamoff size = in.tellg();
-  if (size < 0) return fail(LoadError::kFileUnreadable, "cannot read '" + path + "'");
-  if (size > (std::streamoff{1} << 31))
-    return fail(LoadError::kCorrupt, "'" + path + "' is larger than 2 GiB");
-  std::vector<char> bytes(static_cast<size_t>(size));
-  in.seekg(0);
-  if (!in.read(bytes.data(), size))
-    return fail(LoadError::kFileUnreadable, "cannot read '" + path + "'");
-  LoadResult r = load_buffer(bytes.data(), bytes.size(), options);
-  if (!r.ok()) r.message = path + ": " + r.message;
+  // Bounded: a regular file only (O_NONBLOCK so a FIFO cannot hang the open), its size checked
+  // against the limit and its identifier read before the rest, and one copy, into the block the
+  // Policy keeps.
+  const std::string shown = printable(path, 256);
+  auto failed = [&](LoadError e, const std::string& why) { return fail(e, shown + ": " + why); };
+  const int fd = ::open(path.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC);
+  if (fd < 0) return failed(LoadError::kFileUnreadable, std::strerror(errno));
+  struct FdCloser {
+    int fd;
+    ~FdCloser() { ::close(fd); }
+  } closer{fd};
+  struct stat st {};
+  if (::fstat(fd, &st) != 0) return failed(LoadError::kFileUnreadable, std::strerror(errno));
+  if (!S_ISREG(st.st_mode))
+    return failed(LoadError::kFileUnreadable,
+                  S_ISDIR(st.st_mode) ? "is a directory" : "not a regular file");
+  const size_t size = static_cast<size_t>(st.st_size);
+  if (size > kMaxPolicyFileBytes)
+    return failed(LoadError::kCorrupt, "is " + std::to_string(size) +
+                                           " bytes, over the limit of " +
+                                           std::to_string(kMaxPolicyFileBytes));
+  auto read_all = [&](void* out, size_t count, size_t offset) {
+    size_t done = 0;
+    while (done < count) {
+      const ssize_t n = ::pread(fd, static_cast<char*>(out) + done, count - done,
+                                static_cast<off_t>(offset + done));
+      if (n < 0 && errno == EINTR) continue;
+      if (n <= 0) return false;
+      done += static_cast<size_t>(n);
+    }
+    return true;
+  };
+  char header[8] = {};
+  const size_t header_size = size < sizeof header ? size : sizeof header;
+  if (!read_all(header, header_size, 0)) return failed(LoadError::kFileUnreadable, "read error");
+  if (LoadResult r = check_header(header, size); r.error != LoadError::kNone)
+    return failed(r.error, r.message);
+  AlignedBytes block = aligned_block(size);
+  if (!read_all(block.get(), size, 0))
+    return failed(LoadError::kFileUnreadable, "read error (the file changed while it was read?)");
+  LoadResult r = PolicyLoader::load_owned(std::move(block), size, options);
+  if (!r.ok()) r.message = shown + ": " + r.message;
   return r;
 }
 

@@ -80,9 +80,30 @@ std::vector<uint8_t> serialize_policy(const NetworkConfig& c, const PolicyMetada
                                            m.created_utc.c_str(), m.program_version.c_str(),
                                            m.notes.c_str());
   auto root = fb::CreatePolicy(fbb, kFormatMajor, kFormatMinor, config, tensor_vector, crc,
-                               metadata);
+                               metadata, /*file_crc32=*/0);
   fb::FinishPolicyBuffer(fbb, root);
-  return std::vector<uint8_t>(fbb.GetBufferPointer(), fbb.GetBufferPointer() + fbb.GetSize());
+  std::vector<uint8_t> bytes(fbb.GetBufferPointer(), fbb.GetBufferPointer() + fbb.GetSize());
+  stamp_file_crc32(bytes);  // cannot fail: the buffer was just built with the field forced
+  return bytes;
+}
+
+uint32_t file_crc32_skipping(const uint8_t* bytes, size_t size, size_t skip) noexcept {
+  static constexpr uint8_t kZeros[sizeof(uint32_t)] = {};
+  uint32_t crc = crc32(bytes, skip);
+  crc = crc32(kZeros, sizeof kZeros, crc);
+  return crc32(bytes + skip + sizeof kZeros, size - skip - sizeof kZeros, crc);
+}
+
+bool stamp_file_crc32(std::vector<uint8_t>& bytes) {
+  flatbuffers::Verifier verifier(bytes.data(), bytes.size(), 64, 1000000);
+  if (!fb::VerifyPolicyBuffer(verifier)) return false;
+  const auto* table = reinterpret_cast<const flatbuffers::Table*>(fb::GetPolicy(bytes.data()));
+  const uint8_t* field = table->GetAddressOf(fb::Policy::VT_FILE_CRC32);
+  if (field == nullptr) return false;
+  const size_t at = static_cast<size_t>(field - bytes.data());
+  const uint32_t crc = file_crc32_skipping(bytes.data(), bytes.size(), at);
+  flatbuffers::WriteScalar(bytes.data() + at, crc);
+  return true;
 }
 
 bool write_policy_file(const std::string& path, const std::vector<uint8_t>& bytes,

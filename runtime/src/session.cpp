@@ -4,6 +4,7 @@
 // D = d_model, FF = ff_dim, O = outputs per token, dh = D / heads.
 #include "amorph/session.h"
 
+#include <array>
 #include <cmath>
 #include <cstring>
 
@@ -31,6 +32,25 @@ constexpr size_t round_up16(size_t n) { return (n + 15) / 16 * 16; }  // keep bl
 
 }  // namespace
 
+namespace {
+
+// The scratch blocks in arena order: h, normed, qkv, ctx, ff, dec_in, out, probs [floats].
+std::array<size_t, 8> scratch_sizes(const NetworkConfig& c, int max_limbs, int max_robots) {
+  const size_t T = static_cast<size_t>(max_limbs) * static_cast<size_t>(max_robots);
+  const size_t D = c.d_model;
+  return {T * D,          T * D,          T * 3 * D,
+          T * D,          T * c.ff_dim,   T * c.decoder_inputs(),
+          T * c.outputs_per_token,        static_cast<size_t>(max_limbs) * max_limbs};
+}
+
+}  // namespace
+
+size_t Session::scratch_floats(const NetworkConfig& c, int max_limbs, int max_robots) {
+  size_t total = 0;
+  for (size_t s : scratch_sizes(c, max_limbs, max_robots)) total += round_up16(s);
+  return total;
+}
+
 SessionResult Session::create(std::shared_ptr<const Policy> policy, int max_limbs,
                               int max_robots) {
   SessionResult r;
@@ -45,15 +65,8 @@ SessionResult Session::create(std::shared_ptr<const Policy> policy, int max_limb
                 ", " + std::to_string(max_robots) + ")";
     return r;
   }
-  const NetworkConfig& c = policy->config();
-  const size_t T = static_cast<size_t>(max_limbs) * static_cast<size_t>(max_robots);
-  const size_t D = c.d_model;
-  const size_t sizes[] = {T * D, T * D, T * 3 * D, T * D, T * c.ff_dim,
-                          T * c.decoder_inputs(), T * c.outputs_per_token,
-                          static_cast<size_t>(max_limbs) * max_limbs};
-  size_t total = 0;
-  for (size_t s : sizes) total += round_up16(s);
-  if (max_limbs > 65536 || max_robots > 65536 || total * sizeof(float) > (size_t{1} << 30)) {
+  const size_t total = scratch_floats(policy->config(), max_limbs, max_robots);
+  if (max_limbs > 65536 || max_robots > 65536 || total * sizeof(float) > kMaxScratchBytes) {
     r.error = LoadError::kBadArgument;
     r.message = "a session for " + std::to_string(max_robots) + " robots of " +
                 std::to_string(max_limbs) + " limbs would need more than 1 GiB of scratch";
@@ -71,7 +84,8 @@ SessionResult Session::create(std::shared_ptr<const Policy> policy, int max_limb
   float** slots[] = {&s->scratch_->h,   &s->scratch_->normed, &s->scratch_->qkv,
                      &s->scratch_->ctx, &s->scratch_->ff,     &s->scratch_->dec_in,
                      &s->scratch_->out, &s->scratch_->probs};
-  for (size_t i = 0; i < std::size(sizes); ++i) {
+  const std::array<size_t, 8> sizes = scratch_sizes(s->policy_->config(), max_limbs, max_robots);
+  for (size_t i = 0; i < sizes.size(); ++i) {
     *slots[i] = cursor;
     cursor += round_up16(sizes[i]);
   }

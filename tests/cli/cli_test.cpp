@@ -153,10 +153,28 @@ TEST_F(Cli, ActRefusesBadTokens) {
   }
   auto missing = run_command(kAmorph + " act --policy " + policy_path() + " --tokens /nonexistent");
   EXPECT_EQ(missing.status, 1);
-  EXPECT_NE(missing.output.find("cannot open tokens file '/nonexistent'"), std::string::npos);
+  EXPECT_NE(missing.output.find("tokens file '/nonexistent': No such file or directory"),
+            std::string::npos)
+      << missing.output;
+  // Bounded input: a device is not read at all, an endless line stops at the line limit, and
+  // what is echoed back is cut short and escaped.
+  auto device = run_command(kAmorph + " act --policy " + policy_path() + " --tokens /dev/zero");
+  EXPECT_EQ(device.status, 1);
+  EXPECT_NE(device.output.find("not a regular file"), std::string::npos) << device.output;
+  auto endless = run_command("head -c 1000000 /dev/zero | " + kAmorph + " act --policy " +
+                             policy_path() + " --tokens -");
+  EXPECT_EQ(endless.status, 1);
+  EXPECT_NE(endless.output.find("line 1 is longer than 65536 characters"), std::string::npos)
+      << endless.output;
+  auto escaped = run_command("printf '\\033[31m%0100d\\n' 7 | " + kAmorph + " act --policy " +
+                             policy_path() + " --tokens -");
+  EXPECT_EQ(escaped.status, 1);
+  EXPECT_EQ(escaped.output.find('\033'), std::string::npos) << escaped.output;
+  EXPECT_NE(escaped.output.find("\\x1b[31m0000"), std::string::npos) << escaped.output;
+  EXPECT_LT(escaped.output.size(), 300u) << escaped.output;
   auto no_policy = run_command(kAmorph + " act --policy /nonexistent.amorph --tokens -");
   EXPECT_EQ(no_policy.status, 1);
-  EXPECT_NE(no_policy.output.find("cannot open '/nonexistent.amorph'"), std::string::npos);
+  EXPECT_NE(no_policy.output.find("/nonexistent.amorph: No such file or directory"), std::string::npos);
   auto no_args = run_command(kAmorph + " act");
   EXPECT_EQ(no_args.status, 2);
   EXPECT_NE(no_args.output.find("missing required option --policy"), std::string::npos);

@@ -11,6 +11,7 @@
 #include <lcm/lcm-cpp.hpp>
 
 #include "amorph/node/policy_node.h"
+#include "amorph/policy_writer.h"
 #include "amorph/session.h"
 #include "lcm/robot_client.h"
 #include "support/random_policy.h"
@@ -260,6 +261,60 @@ TEST(NodeCreate, RefusesWhatItCannotServe) {
   NodeResult r = PolicyNode::create(two.policy, NodeOptions{}, lcm.get());
   EXPECT_FALSE(r.ok());
   EXPECT_NE(r.error.find("outputs per limb"), std::string::npos) << r.error;
+
+  // A critic file (role "critic") is refused by its role, before anything is allocated.
+  NetworkConfig critic = amorph::testing::paper_actor_config();
+  critic.features_per_token = 20;
+  critic.output_squash = OutputSquash::kIdentity;
+  bytes = amorph::testing::random_policy_bytes(critic, 2);
+  auto critic_policy = Policy::load_buffer(bytes.data(), bytes.size());
+  ASSERT_TRUE(critic_policy.ok()) << critic_policy.message;
+  r = PolicyNode::create(critic_policy.policy, NodeOptions{}, lcm.get());
+  EXPECT_FALSE(r.ok());
+  EXPECT_NE(r.error.find("role is 'critic', not 'actor'"), std::string::npos) << r.error;
+}
+
+TEST(NodeCreate, RefusesANodeTooLargeBeforeAllocatingIt) {
+  auto lcm = std::make_unique<lcm::LCM>("memq://");
+  NetworkConfig wide = amorph::testing::paper_actor_config();
+  wide.features_per_token = 1024;
+  auto bytes = amorph::testing::random_policy_bytes(wide, 3);
+  auto policy = Policy::load_buffer(bytes.data(), bytes.size());
+  ASSERT_TRUE(policy.ok()) << policy.message;
+  NodeOptions o;
+  o.max_limbs = 4096;
+  o.max_robots = 4096;
+  const auto start = std::chrono::steady_clock::now();
+  NodeResult r = PolicyNode::create(policy.policy, o, lcm.get());
+  EXPECT_LT(std::chrono::steady_clock::now() - start, 1s);  // nothing was filled first
+  EXPECT_FALSE(r.ok());
+  EXPECT_NE(r.error.find("over the limit of 1024 MiB"), std::string::npos) << r.error;
+  EXPECT_GT(node_memory_bytes(wide, o), kMaxNodeBytes);
+  EXPECT_LT(node_memory_bytes(wide, NodeOptions{}), kMaxNodeBytes);
+}
+
+TEST(NodeCreate, RefusesAPolicyThatCannotAnswerARestingRobot) {
+  // Finite weights whose output overflows to infinity on any input: every act() would fail.
+  NetworkConfig c = amorph::testing::paper_actor_config();
+  c.output_squash = OutputSquash::kIdentity;  // no tanh to saturate the overflow
+  auto tensors = amorph::testing::random_tensors(c, 4);
+  for (TensorData& t : tensors)
+    if (t.name == "decoder.bias")
+      for (float& v : t.data) v = 3e38f;
+  for (TensorData& t : tensors)
+    if (t.name == "decoder.weight")
+      for (float& v : t.data) v = 3e38f;
+  PolicyMetadata m;
+  m.role = "actor";
+  auto bytes = serialize_policy(c, m, tensors);
+  auto policy = Policy::load_buffer(bytes.data(), bytes.size());
+  ASSERT_TRUE(policy.ok()) << policy.message;
+  auto lcm = std::make_unique<lcm::LCM>("memq://");
+  NodeResult r = PolicyNode::create(policy.policy, NodeOptions{}, lcm.get());
+  EXPECT_FALSE(r.ok());
+  EXPECT_NE(r.error.find("trial act() on a zero observation failed (non_finite_output)"),
+            std::string::npos)
+      << r.error;
 }
 
 // The deterministic view of batching: everything waiting goes into one act_batch call.

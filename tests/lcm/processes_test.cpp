@@ -303,6 +303,13 @@ TEST_F(Processes, ServeKilledAndRestartedWhileSimKeepsStepping) {
   EXPECT_GE(std::stoi(m[1]), 3 * 120) << err;
 }
 
+TEST_F(Processes, SimWithNoNodeAnsweringSaysSoAndFails) {
+  ChildProcess sim;
+  start_sim(sim, {"--envs", "hopper_3,walker_2_main", "--rate", "100", "--seconds", "0.3"});
+  EXPECT_EQ(sim.wait(10000ms), 1) << sim.err();
+  EXPECT_NE(sim.err().find("2 of 2 robots got no answer at all"), std::string::npos) << sim.err();
+}
+
 TEST_F(Processes, SimRefusesBadArgumentsAndStopsEarlyOnSigint) {
   {
     ChildProcess sim;
@@ -320,7 +327,7 @@ TEST_F(Processes, SimRefusesBadArgumentsAndStopsEarlyOnSigint) {
     start_sim(sim, {"--envs", "hopper_3", "--rate", "100", "--seconds", "30"});
     std::this_thread::sleep_for(500ms);
     sim.signal(SIGINT);
-    ASSERT_EQ(sim.wait(5000ms), 0) << sim.err();
+    ASSERT_EQ(sim.wait(5000ms), 130) << sim.err();  // as `amorph train` after a signal
     const auto robots = parse_sim_json(sim.out());
     ASSERT_EQ(robots.size(), 1u) << sim.out();
     EXPECT_GT(robots[0].steps, 0);

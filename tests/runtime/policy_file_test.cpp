@@ -1,10 +1,14 @@
 // Loading policy files: the round trip, and every way a file can be wrong — each refused with a
 // typed error and a message, never a crash: truncation at every offset, every flipped byte,
-// foreign and random files, bad configurations, missing / extra / misshapen tensors, NaN
-// weights, checksum mismatches, newer format versions.
+// foreign and random files, bad configurations and out-of-range values, missing / extra /
+// misshapen tensors, NaN weights, checksum mismatches (whole file and weights), newer and older
+// format versions, FIFOs, directories and oversized files.
 #include <gtest/gtest.h>
+#include <sys/stat.h>
+#include <unistd.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstring>
 #include <fstream>
@@ -54,11 +58,14 @@ size_t config_table(const std::vector<uint8_t>& b) {
   size_t at = field_address(b, root_table(b), 2);  // Policy.config
   return at + read_u32(b, at);
 }
+// Overwrites a field and, unless told not to, stamps the whole-file CRC again, so that the check
+// under test is the one that sees the change.
 template <typename T>
-void patch(std::vector<uint8_t>& b, size_t table, int field, T value) {
+void patch(std::vector<uint8_t>& b, size_t table, int field, T value, bool restamp = true) {
   size_t at = field_address(b, table, field);
   ASSERT_NE(at, 0u) << "field " << field << " is not stored";
   std::memcpy(b.data() + at, &value, sizeof(T));
+  if (restamp) ASSERT_TRUE(stamp_file_crc32(b));
 }
 
 TEST(PolicyFile, RoundTripKeepsEverything) {
@@ -129,7 +136,7 @@ TEST(PolicyFile, TruncatedPaperSizedFileIsRefused) {
   ASSERT_FALSE(Policy::load_buffer(bytes.data(), bytes.size() - 1).ok());
 }
 
-TEST(PolicyFile, EveryFlippedByteIsRefusedOrHarmless) {
+TEST(PolicyFile, EveryFlippedBitIsRefused) {
   const NetworkConfig c = small_config();
   auto tensors = testing::random_tensors(c, 2);
   auto bytes = serialize_policy(c, {}, tensors);
@@ -146,8 +153,6 @@ TEST(PolicyFile, EveryFlippedByteIsRefusedOrHarmless) {
               is_weight.begin() + (it - bytes.begin()) + t.data.size() * 4, true);
   }
   int refused = 0, accepted = 0;
-  auto tokens = testing::random_tokens(5, 19, 3);
-  std::vector<float> actions(5);
   for (size_t i = 0; i < bytes.size(); ++i) {
     for (uint8_t mask : {uint8_t{0x01}, uint8_t{0x80}}) {
       auto flipped = bytes;
@@ -159,15 +164,14 @@ TEST(PolicyFile, EveryFlippedByteIsRefusedOrHarmless) {
         continue;
       }
       ++accepted;
-      ASSERT_FALSE(is_weight[i]) << "a flipped weight byte at " << i << " was not detected";
-      // Whatever got through (padding, a metadata string, a harmless config float) still runs.
-      auto s = Session::create(r.policy, 5);
-      ASSERT_TRUE(s.ok());
-      ActStatus st = s.session->act(tokens.data(), 5, actions.data());
-      ASSERT_TRUE(st == ActStatus::kOk || st == ActStatus::kNonFiniteOutput);
+      ADD_FAILURE() << "a flipped bit at byte " << i << (is_weight[i] ? " (weights)" : "")
+                    << " was accepted";
     }
   }
-  EXPECT_GT(refused, accepted);  // most of the file is weights
+  // The whole-file CRC sees every flip: in the weights, the configuration, the tensor names and
+  // shapes, the metadata, the padding.
+  EXPECT_EQ(accepted, 0);
+  EXPECT_EQ(refused, static_cast<int>(2 * bytes.size()));
 }
 
 TEST(PolicyFile, ForeignAndRandomFilesAreRefused) {
@@ -206,13 +210,30 @@ TEST(PolicyFile, NewerMajorVersionIsRefused) {
   patch<uint16_t>(bytes, root_table(bytes), 0, 2);  // Policy.format_major
   LoadResult r = load(bytes);
   EXPECT_EQ(r.error, LoadError::kUnsupportedVersion);
-  EXPECT_NE(r.message.find("2.0"), std::string::npos) << r.message;
+  EXPECT_NE(r.message.find("2.1"), std::string::npos) << r.message;
   // A newer minor version is readable.
   bytes = testing::random_policy_bytes(small_config(), 1);
   patch<uint16_t>(bytes, root_table(bytes), 1, 7);
   LoadResult newer_minor = load(bytes);
   ASSERT_TRUE(newer_minor.ok()) << newer_minor.message;
   EXPECT_EQ(newer_minor.policy->format_minor(), 7);
+}
+
+TEST(PolicyFile, FormatOneZeroIsRefusedWithTheWayToUpgradeIt) {
+  auto bytes = testing::random_policy_bytes(small_config(), 1);
+  patch<uint16_t>(bytes, root_table(bytes), 1, 0);  // Policy.format_minor: a 1.0 file
+  LoadResult r = load(bytes);
+  EXPECT_EQ(r.error, LoadError::kUnsupportedVersion);
+  EXPECT_NE(r.message.find("amorph upgrade"), std::string::npos) << r.message;
+  LoadOptions legacy;
+  legacy.allow_weights_only_checksum = true;
+  r = Policy::load_buffer(bytes.data(), bytes.size(), legacy);
+  ASSERT_TRUE(r.ok()) << r.message;
+  EXPECT_EQ(r.policy->file_crc32(), 0u);  // not checked, not reported
+  // The weights' own CRC is still checked for a 1.0 file.
+  patch<uint32_t>(bytes, root_table(bytes), 4, 0x12345678u);
+  EXPECT_EQ(Policy::load_buffer(bytes.data(), bytes.size(), legacy).error,
+            LoadError::kChecksumMismatch);
 }
 
 TEST(PolicyFile, BadConfigurationsAreRefused) {
@@ -235,9 +256,23 @@ TEST(PolicyFile, BadConfigurationsAreRefused) {
   auto bytes = testing::random_policy_bytes(small_config(), 1);
   patch<int8_t>(bytes, config_table(bytes), 11, 9);  // output_squash
   EXPECT_EQ(load(bytes).error, LoadError::kBadConfig);
-  bytes = testing::random_policy_bytes(small_config(), 1);
-  patch<float>(bytes, config_table(bytes), 7, NAN);  // encoder_scale
-  EXPECT_EQ(load(bytes).error, LoadError::kBadConfig);
+  // Finite but absurd scales and eps (fields 7 encoder_scale, 12 output_scale, 13 eps).
+  const struct {
+    int field;
+    float value;
+    const char* name;
+  } floats[] = {{7, NAN, "encoder_scale"},     {7, 0.0f, "encoder_scale"},
+                {7, -8.0f, "encoder_scale"},   {7, 1e4f, "encoder_scale"},
+                {12, 0.0f, "output_scale"},    {12, -1.0f, "output_scale"},
+                {12, 3e38f, "output_scale"},   {12, INFINITY, "output_scale"},
+                {13, 1e30f, "layer_norm_eps"}, {13, 0.0f, "layer_norm_eps"}};
+  for (const auto& f : floats) {
+    bytes = testing::random_policy_bytes(small_config(), 1);
+    patch<float>(bytes, config_table(bytes), f.field, f.value);
+    const LoadResult bad = load(bytes);
+    EXPECT_EQ(bad.error, LoadError::kBadConfig) << f.name << " = " << f.value;
+    EXPECT_NE(bad.message.find(f.name), std::string::npos) << bad.message;
+  }
   // A consistent change of layers that the tensors do not follow: a missing tensor.
   bytes = testing::random_policy_bytes(small_config(), 1);
   patch<uint32_t>(bytes, config_table(bytes), 5, 3);
@@ -286,10 +321,46 @@ TEST(PolicyFile, TensorSetProblemsAreNamed) {
 
 TEST(PolicyFile, ChecksumMismatchIsDetected) {
   auto bytes = testing::random_policy_bytes(small_config(), 1);
-  patch<uint32_t>(bytes, root_table(bytes), 4, 0x12345678u);  // weights_crc32
+  patch<uint32_t>(bytes, root_table(bytes), 4, 0x12345678u);  // weights_crc32, file CRC stamped
   LoadResult r = load(bytes);
   EXPECT_EQ(r.error, LoadError::kChecksumMismatch);
-  EXPECT_NE(r.message.find("12345678"), std::string::npos) << r.message;
+  EXPECT_NE(r.message.find("weights checksum mismatch: stored crc32 0x12345678"),
+            std::string::npos)
+      << r.message;
+  // Two heads made 4 (a valid configuration) without stamping the file's CRC again.
+  bytes = testing::random_policy_bytes(small_config(), 1);
+  patch<uint32_t>(bytes, config_table(bytes), 3, 4u, /*restamp=*/false);
+  r = load(bytes);
+  EXPECT_EQ(r.error, LoadError::kChecksumMismatch);
+  EXPECT_NE(r.message.find("file checksum mismatch"), std::string::npos) << r.message;
+}
+
+TEST(PolicyFile, FilesAreReadBoundedWithoutBlocking) {
+  const std::string dir = ::testing::TempDir();
+  // A FIFO with no writer: open() would block forever without O_NONBLOCK.
+  const std::string fifo = dir + "/amorph_policy_fifo." + std::to_string(::getpid());
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  const auto start = std::chrono::steady_clock::now();
+  LoadResult r = Policy::load_file(fifo);
+  EXPECT_LT(std::chrono::steady_clock::now() - start, std::chrono::seconds(5));
+  EXPECT_EQ(r.error, LoadError::kFileUnreadable);
+  EXPECT_NE(r.message.find("not a regular file"), std::string::npos) << r.message;
+  ::unlink(fifo.c_str());
+  // A sparse 3 GiB file: refused on its size before a byte is read.
+  const std::string big = dir + "/amorph_policy_big." + std::to_string(::getpid());
+  {
+    std::ofstream out(big, std::ios::binary);
+    out.write("\x10\0\0\0AMPH", 8);
+  }
+  ASSERT_EQ(::truncate(big.c_str(), off_t{3} << 30), 0);
+  r = Policy::load_file(big);
+  EXPECT_EQ(r.error, LoadError::kCorrupt);
+  EXPECT_NE(r.message.find("over the limit"), std::string::npos) << r.message;
+  ::unlink(big.c_str());
+  // A file name with control characters is shown escaped.
+  r = Policy::load_file(dir + "/no\x1b[31mfile");
+  EXPECT_EQ(r.message.find('\x1b'), std::string::npos) << r.message;
+  EXPECT_NE(r.message.find("\\x1b"), std::string::npos) << r.message;
 }
 
 TEST(PolicyFile, WriteFileIsAtomicAndReadable) {

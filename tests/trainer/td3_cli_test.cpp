@@ -2,6 +2,8 @@
 // SIGINT ending in a clean checkpoint that --resume continues, the typed refusals (unknown env
 // or suite, --resume without a checkpoint or with another configuration), and eval's numbers.
 #include <gtest/gtest.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <filesystem>
@@ -114,8 +116,22 @@ TEST(Td3Cli, ResumeKeepsTheRunsScheduleUnlessGivenAgain) {
   };
   const auto rows_before = eval_rows();
   ASSERT_GE(rows_before, 2);  // the header and at least one evaluation
-  r = run_command(kAmorph + " train --resume --out " + dir + " --steps 150 --quiet");
+  // Temporary files a killed run left (a process that is gone) are removed on resume; one of a
+  // live process is not.
+  const pid_t gone = ::fork();
+  if (gone == 0) ::_exit(0);
+  ::waitpid(gone, nullptr, 0);
+  const std::string stale = dir + "/checkpoint.ckpt.tmp." + std::to_string(gone);
+  const std::string stale_csv = dir + "/eval.csv.tmp." + std::to_string(gone);
+  const std::string live = dir + "/metrics.csv.tmp.1";  // pid 1 is always alive
+  for (const std::string& f : {stale, stale_csv, live}) std::ofstream(f) << "partial";
+  r = run_command(kAmorph + " train --resume --out " + dir + " --steps 150");
   ASSERT_EQ(r.status, 0) << r.output;
+  EXPECT_NE(r.output.find("removed 2 stale temporary files"), std::string::npos) << r.output;
+  EXPECT_FALSE(std::filesystem::exists(stale));
+  EXPECT_FALSE(std::filesystem::exists(stale_csv));
+  EXPECT_TRUE(std::filesystem::exists(live));
+  std::filesystem::remove(live);
   EXPECT_GE(eval_rows(), rows_before + 2) << slurp(dir + "/eval.csv");
   std::string config = slurp(dir + "/config.json");
   EXPECT_NE(config.find("\"eval_every\":30,\"eval_episodes\":2"), std::string::npos) << config;

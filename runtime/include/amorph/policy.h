@@ -28,7 +28,10 @@ namespace amorph {
 
 // Current file format version written by this program. Readers refuse a larger major.
 inline constexpr uint16_t kFormatMajor = 1;
-inline constexpr uint16_t kFormatMinor = 0;
+inline constexpr uint16_t kFormatMinor = 1;
+inline constexpr size_t kMaxTokenLayoutChars = 64;  // NetworkConfig::token_layout
+// The largest policy file a reader accepts (checked before a byte is read).
+inline constexpr size_t kMaxPolicyFileBytes = size_t{1} << 31;
 
 enum class NormPlacement { kPostNorm, kPreNorm };
 enum class OutputSquash { kIdentity, kTanh };
@@ -56,9 +59,10 @@ struct NetworkConfig {
   int64_t parameter_count() const;
 };
 
-// The range checks every loaded configuration passes (heads divide d_model, sizes in range,
-// finite scales, eps > 0): an empty string when valid, else what is wrong ("heads = 3: must divide
-// d_model"). Writers call it before they build a network.
+// The range checks every loaded configuration passes (the ranges named in schemas/policy.fbs:
+// sizes, heads dividing d_model, scales and eps finite and within bounds, a short printable token
+// layout): an empty string when valid, else what is wrong ("heads = 3: must divide d_model").
+// Writers call it before they build a network.
 std::string validate_config(const NetworkConfig& config);
 
 struct PolicyMetadata {
@@ -97,6 +101,9 @@ enum class KernelChoice { kAuto, kReference, kAvx2, kAvx512 };
 
 struct LoadOptions {
   KernelChoice kernels = KernelChoice::kAuto;
+  // Accept a format 1.0 file, whose CRC covers the weights only (for `amorph upgrade`, which
+  // checks it and writes it again as the current format). Leave false everywhere else.
+  bool allow_weights_only_checksum = false;
 };
 
 class Policy {
@@ -111,6 +118,7 @@ class Policy {
   uint16_t format_major() const { return format_major_; }
   uint16_t format_minor() const { return format_minor_; }
   uint32_t weights_crc32() const { return weights_crc32_; }
+  uint32_t file_crc32() const { return file_crc32_; }  // 0 for a 1.0 file (no whole-file CRC)
   size_t file_size() const { return file_size_; }
   // Every tensor, in file order, viewing this Policy's copy of the file.
   const std::vector<TensorView>& tensors() const { return tensors_; }
@@ -132,7 +140,7 @@ class Policy {
   NetworkConfig config_;
   PolicyMetadata metadata_;
   uint16_t format_major_ = 0, format_minor_ = 0;
-  uint32_t weights_crc32_ = 0;
+  uint32_t weights_crc32_ = 0, file_crc32_ = 0;
   size_t file_size_ = 0;
   std::unique_ptr<float[], void (*)(float*)> file_copy_;  // 64-byte aligned copy of the file
   std::vector<TensorView> tensors_;

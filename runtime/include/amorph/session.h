@@ -33,6 +33,9 @@ class Session {
   // 1 GiB.
   static SessionResult create(std::shared_ptr<const Policy> policy, int max_limbs,
                               int max_robots = 1);
+  static constexpr size_t kMaxScratchBytes = size_t{1} << 30;
+  // The scratch create() would allocate, in floats (sizes >= 1; computes, allocates nothing).
+  static size_t scratch_floats(const NetworkConfig& config, int max_limbs, int max_robots);
 
   // One robot: tokens (n_limbs x F, row-major, limb order as the robot defines it) in,
   // actions (n_limbs x O) out. Optional: attention (layers x heads x n_limbs x n_limbs), the

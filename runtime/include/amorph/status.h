@@ -25,13 +25,13 @@ enum class LoadError : int {
   kFileUnreadable,     // the path could not be opened or read
   kNotAPolicyFile,     // too short, or the file identifier is not "AMPH"
   kCorrupt,            // the flatbuffers Verifier refused the buffer
-  kUnsupportedVersion, // a newer major format version than this reader knows
+  kUnsupportedVersion, // a newer major format version than this reader knows, or a 1.0 file
   kBadConfig,          // a configuration value out of range or inconsistent
   kMissingTensor,      // a tensor the configuration needs is absent
   kUnexpectedTensor,   // a tensor the configuration does not use, or a duplicate name
   kShapeMismatch,      // a tensor's shape or length disagrees with the configuration
   kMisalignedTensor,   // tensor data not 64-byte aligned in the file
-  kChecksumMismatch,   // the weights' CRC-32 differs from the stored one
+  kChecksumMismatch,   // the file's (or the weights') CRC-32 differs from the stored one
   kNonFiniteWeight,    // a NaN or infinity among the weights
   kBadArgument,        // Session::create with sizes out of range
 };

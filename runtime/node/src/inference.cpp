@@ -62,6 +62,14 @@ InferenceResult InferenceStep::create(std::shared_ptr<const Policy> policy,
   st->wire_stride_ = action_bytes(board->max_limbs());
   st->wire_.resize(robots * static_cast<size_t>(st->wire_stride_));
   st->encoded_.resize(robots);
+  // One trial call on a resting observation (all zeros, one limb): a policy that cannot answer
+  // that, e.g. one whose output overflows, is refused now rather than failing every robot.
+  if (const ActStatus trial = st->session_->act(st->tokens_.data(), 1, st->actions_.data());
+      trial != ActStatus::kOk) {
+    r.error = std::string("a trial act() on a zero observation failed (") + to_string(trial) +
+              "): the policy cannot answer robots";
+    return r;
+  }
   r.step = std::move(st);
   return r;
 }

@@ -20,6 +20,15 @@ std::string set_realtime_priority(int priority) {
   return "";
 }
 
+size_t node_memory_bytes(const NetworkConfig& c, const NodeOptions& o) {
+  const size_t slots = static_cast<size_t>(o.max_robots), limbs = static_cast<size_t>(o.max_limbs);
+  const size_t token_floats = slots * limbs * static_cast<size_t>(c.features_per_token);
+  // The board keeps three buffers per slot, the inference step one more copy, plus the session.
+  return sizeof(float) * (4 * token_floats +
+                          Session::scratch_floats(c, o.max_limbs, o.max_robots)) +
+         slots * limbs * 64;  // actions, headers and wire messages: well under 64 bytes per limb
+}
+
 NodeResult PolicyNode::create(std::shared_ptr<const Policy> policy, const NodeOptions& options,
                               lcm::LCM* borrowed_lcm) {
   NodeResult r;
@@ -31,9 +40,25 @@ NodeResult PolicyNode::create(std::shared_ptr<const Policy> policy, const NodeOp
     r.error = "max_limbs and max_robots must be >= 1";
     return r;
   }
+  if (policy->metadata().role != "actor") {
+    r.error = "the policy's role is '" + policy->metadata().role +
+              "', not 'actor': the node answers observations with actions, which only an actor "
+              "gives (a critic's outputs are values)";
+    return r;
+  }
+  // Every buffer's size is known before any is allocated: refuse a node that would not fit.
+  const int F = policy->config().features_per_token;
+  const size_t node_bytes = node_memory_bytes(policy->config(), options);
+  if (options.max_limbs > 4096 || options.max_robots > 4096 || node_bytes > kMaxNodeBytes) {
+    r.error = "a node for " + std::to_string(options.max_robots) + " robots of " +
+              std::to_string(options.max_limbs) + " limbs of " + std::to_string(F) +
+              " features would need " + std::to_string(node_bytes >> 20) +
+              " MiB (observation board, inference buffers, scratch), over the limit of " +
+              std::to_string(kMaxNodeBytes >> 20) + " MiB: lower max_robots or max_limbs";
+    return r;
+  }
   std::unique_ptr<PolicyNode> node(new PolicyNode());
   node->options_ = options;
-  const int F = policy->config().features_per_token;
   node->board_ = std::make_unique<ObservationBoard>(options.max_robots, options.max_limbs, F);
   InferenceResult inf = InferenceStep::create(policy, node->board_.get());
   if (!inf.ok()) {

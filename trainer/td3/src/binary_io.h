@@ -20,6 +20,11 @@ namespace amorph::trainer::io {
 
 inline constexpr size_t kHeaderBytes = 32;
 
+// Removes, from `dir`, the temporary files `<name>.tmp.<pid>` that a writer killed before it
+// committed left behind (checkpoints, the policy files, the CSVs: every file of a run is written
+// this way), for each name in `names` whose process <pid> is gone. Returns how many it removed.
+int remove_stale_temporaries(const std::string& dir, const std::vector<std::string>& names);
+
 class FileWriter {
  public:
   // Opens `path`.tmp.<pid> for writing; check ok().

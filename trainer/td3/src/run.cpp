@@ -93,6 +93,15 @@ RunResult run_training(const TrainConfig& config, const RunOptions& opt) {
   std::filesystem::create_directories(opt.out_dir, ec);
   if (ec) return fail(TrainError::kIo, "cannot create " + opt.out_dir + ": " + ec.message());
   const std::string ckpt = checkpoint_path(opt.out_dir);
+  // What an earlier run killed mid-write left (a checkpoint's can be close to a gigabyte).
+  std::vector<std::string> run_files;
+  for (const std::string& path :
+       {ckpt, policy_path(opt.out_dir), best_policy_path(opt.out_dir), metrics_path(opt.out_dir),
+        eval_path(opt.out_dir), curve_path(opt.out_dir), opt.out_dir + "/config.json"})
+    run_files.push_back(std::filesystem::path(path).filename().string());
+  if (const int stale = io::remove_stale_temporaries(opt.out_dir, run_files); stale > 0)
+    say("[train] removed " + std::to_string(stale) + " stale temporary file" +
+        (stale == 1 ? "" : "s") + " left by a killed run");
 
   TrainerResult made;
   if (opt.resume) {

@@ -63,6 +63,10 @@ struct NodeStats {
   uint64_t morphology_drops[kDropReasons] = {};
 };
 
+// The memory a node for these options allocates at create() [bytes], and the most it may.
+size_t node_memory_bytes(const NetworkConfig& config, const NodeOptions& options);
+inline constexpr size_t kMaxNodeBytes = size_t{1} << 30;
+
 class PolicyNode;
 struct NodeResult {
   std::unique_ptr<PolicyNode> node;  // null on failure
@@ -72,6 +76,9 @@ struct NodeResult {
 
 class PolicyNode {
  public:
+  // Fails, allocating nothing large, on a policy whose metadata role is not "actor", on sizes
+  // over 4096 or over kMaxNodeBytes in all; fails after one trial act() on a zero observation
+  // that does not succeed; and when LCM does not start.
   static NodeResult create(std::shared_ptr<const Policy> policy, const NodeOptions& options,
                            lcm::LCM* borrowed_lcm = nullptr);
 
