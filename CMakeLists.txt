@@ -9,6 +9,7 @@ option(AMORPH_BUILD_LCM "Build the LCM policy node and bridge" ON)
 option(AMORPH_BUILD_TESTS "Build the tests" ON)
 option(AMORPH_BUILD_BENCH "Build the benchmarks" ON)
 option(AMORPH_RTSAN "RealtimeSanitizer build: -fsanitize=realtime, clang >= 20" OFF)
+option(AMORPH_FUZZ "Fuzzing build (libFuzzer + ASan + UBSan, clang): target 'fuzzers'" OFF)
 
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "" FORCE)
@@ -30,6 +31,15 @@ if(AMORPH_RTSAN)
   add_compile_options(-fsanitize=realtime)
   add_link_options(-fsanitize=realtime)
   add_compile_definitions(AMORPH_RTSAN=1)
+endif()
+
+if(AMORPH_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "AMORPH_FUZZ needs clang (e.g. -DCMAKE_CXX_COMPILER=clang++-22)")
+  endif()
+  add_compile_options(-fsanitize=address,undefined,fuzzer-no-link -fno-sanitize-recover=undefined
+                      -g)
+  add_link_options(-fsanitize=address,undefined)
 endif()
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)

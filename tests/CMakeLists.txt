@@ -36,3 +36,7 @@ foreach(label IN ITEMS runtime realtime tools cli sim_bridge trainer lcm)
     add_custom_target(tests_${label} DEPENDS ${_tests})
   endif()
 endforeach()
+
+if(AMORPH_FUZZ)
+  add_subdirectory(fuzz)
+endif()
