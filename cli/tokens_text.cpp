@@ -6,25 +6,14 @@
 #include <cstdlib>
 #include <sstream>
 
+#include "amorph/printable.h"
+
 namespace amorph::cli {
 
 namespace {
 
-// A word from the input, fit for a message: at most 32 characters, non-printable bytes as \xNN.
-std::string shown(const std::string& word) {
-  std::string out;
-  for (size_t i = 0; i < word.size() && i < 32; ++i) {
-    const unsigned char ch = static_cast<unsigned char>(word[i]);
-    if (ch >= 32 && ch < 127) {
-      out += static_cast<char>(ch);
-    } else {
-      char hex[8];
-      std::snprintf(hex, sizeof hex, "\\x%02x", ch);
-      out += hex;
-    }
-  }
-  return word.size() > 32 ? out + "...(" + std::to_string(word.size()) + " characters)" : out;
-}
+// A word from the input, fit for a message: 32 characters at most, escaped.
+std::string shown(const std::string& word) { return printable(word, 32); }
 
 // One line of at most kMaxTokenLineChars characters; false at the end of input. A longer line
 // sets *too_long and stops reading there (so /dev/zero cannot fill the memory).

@@ -13,6 +13,7 @@
 #include <sstream>
 
 #include "amorph/policy_writer.h"
+#include "amorph/printable.h"
 #include "kernels.h"
 #include "policy_generated.h"
 
@@ -61,23 +62,6 @@ LoadResult fail(LoadError error, std::string message) {
   r.error = error;
   r.message = std::move(message);
   return r;
-}
-
-// Text from a file, fit for a message: at most `max` characters, non-printable bytes as \xNN.
-std::string printable(std::string_view text, size_t max = 64) {
-  std::string out;
-  for (size_t i = 0; i < text.size(); ++i) {
-    if (out.size() >= max) return out + "...(" + std::to_string(text.size()) + " bytes)";
-    const unsigned char ch = static_cast<unsigned char>(text[i]);
-    if (ch >= 32 && ch < 127) {
-      out += static_cast<char>(ch);
-    } else {
-      char hex[8];
-      std::snprintf(hex, sizeof hex, "\\x%02x", ch);
-      out += hex;
-    }
-  }
-  return out;
 }
 
 std::string shape_string(const std::vector<uint32_t>& shape) {
