@@ -1,5 +1,6 @@
 // amorph eval --policy FILE (--suite S [--split train|test|all] | --envs A,B,...) --episodes K
 // [--seed S] [--json]: the deterministic policy, through the runtime, on whole episodes.
+#include <algorithm>
 #include <cstdio>
 
 #include "amorph/policy.h"
@@ -155,10 +156,13 @@ int run_eval(int argc, char** argv) {
                         " steps on " + join(policy->metadata().trained_on))
                            .c_str()
                      : "");
-  std::printf("%-28s %12s %10s %10s %10s\n", "env", "mean return", "s.e.", "mean len",
+  int width = 28;  // the env column fits the longest name (a path can be long)
+  for (const trainer::EvalStats& st : results)
+    width = std::max(width, static_cast<int>(st.env.size()));
+  std::printf("%-*s %12s %10s %10s %10s\n", width, "env", "mean return", "s.e.", "mean len",
               "terminated");
   for (const trainer::EvalStats& st : results)
-    std::printf("%-28s %12.2f %10.2f %10.1f %10d\n", st.env.c_str(), st.mean_return(),
+    std::printf("%-*s %12.2f %10.2f %10.1f %10d\n", width, st.env.c_str(), st.mean_return(),
                 st.stderr_return(), st.mean_length(), st.terminated);
   return 0;
 }
