@@ -25,4 +25,14 @@ check "xml unknown name" 1 "did you mean 'nervenet_halfcheetah'" "$amorph" xml n
 check "xml unreadable path" 1 "No such file or directory" "$amorph" xml /nonexistent/robot.xml
 check "xml bad limb" 1 "no limb 'wing'" "$amorph" xml walker:left1,wing
 check "xml no name" 2 "missing argument NAME" "$amorph" xml
+# A reference file as shipped (its misc includes absent, the foot at 0.13/2): the summary and
+# eval name the rules they took and the tolerances, and the returns equal the named body's.
+tmp=$(mktemp -d); mkdir -p "$tmp/xmls"
+"$amorph" xml hopper_3 | sed 's|pos="0.065 |pos="0.13/2 |; s|<compiler|<include file="../../misc/skybox.xml"/>\n  <compiler|' >"$tmp/xmls/hopper_3.xml"
+check "reference file summary" 0 "rules from   hopper_3 (file name)" "$amorph" xml "$tmp/xmls/hopper_3.xml" --summary
+check "reference file note" 0 "0.13/2 as 0.065" "$amorph" xml "$tmp/xmls/hopper_3.xml" --summary
+check "xml device" 1 "not a regular file" "$amorph" xml /dev/zero
+ev=$("$amorph" eval --random --episodes 3 --envs "hopper_3,$tmp/xmls/hopper_3.xml" 2>/dev/null | tail -n 2 | awk '{print $2, $3, $4}' | uniq | wc -l)
+if [ "$ev" -eq 1 ]; then echo "ok   reference file returns equal the named body's"; else echo "FAIL reference file returns differ"; fails=$((fails+1)); fi
+rm -rf "$tmp"
 exit $fails
