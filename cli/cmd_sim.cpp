@@ -158,7 +158,9 @@ int run_sim(int argc, char** argv) {
   // answered (no policy node, or none that serves it), else 0.
   if (g_stop.load()) return kExitInterrupted;
   long long unanswered = 0;
-  for (const sim::RobotReport& r : report.robots) unanswered += r.steps > 0 && r.answered == 0;
+  // Late answers count as answers here: a loaded machine is not a missing node.
+  for (const sim::RobotReport& r : report.robots)
+    unanswered += r.steps > 0 && r.answered == 0 && r.rtt_us.empty();
   if (unanswered > 0) {
     std::fprintf(stderr,
                  "amorph sim: %lld of %zu robots got no answer at all: is a policy node "
