@@ -13,7 +13,7 @@ endfunction()
 add_custom_target(fuzzers)
 amorph_fuzzer(policy_file_fuzz SOURCES policy_file_fuzz.cpp LIBS amorph_runtime)
 amorph_fuzzer(tokens_text_fuzz SOURCES tokens_text_fuzz.cpp ${PROJECT_SOURCE_DIR}/cli/tokens_text.cpp
-              INCLUDES ${PROJECT_SOURCE_DIR}/cli)
+              LIBS amorph_runtime INCLUDES ${PROJECT_SOURCE_DIR}/cli)
 if(TARGET amorph_morphology)
   amorph_fuzzer(mjcf_fuzz SOURCES mjcf_fuzz.cpp LIBS amorph_morphology
                 INCLUDES ${PROJECT_SOURCE_DIR}/sim_bridge/morphology/src)
