@@ -122,9 +122,13 @@ std::optional<Morphology> make_morphology(Family family, const std::vector<std::
 // The limbs of a family's full model, pre-order, torso excluded (hopper: hopper_4's chain).
 std::vector<std::string> family_limbs(Family family);
 
-// A user's MJCF file: family rules guessed from nothing; walker-like generic rules unless
-// `like` names a family to borrow rules and limb types from. Returns nullopt and sets `error`
-// when the file cannot be read or its body tree is unusable (no single torso, unnamed bodies).
+// A user's MJCF file, or one of the reference's as it ships (its missing rendering includes left
+// out, "0.13/2" read as 0.065: docs/morphologies.md). The task rules are `like`'s family's when
+// given; else the named morphology's whose name the file has (when the body trees agree), else
+// that of a named morphology with the same body tree, else a family that has all its limbs, else
+// generic walker-like ones; rules_source says which, load_notes what was tolerated. Returns
+// nullopt and sets `error` when the file is not a readable regular file of at most 16 MiB, an
+// include is missing, or its body tree is unusable (no single torso, unnamed bodies).
 std::optional<Morphology> load_morphology_file(const std::string& path, std::string* error,
                                                std::optional<Family> like = std::nullopt);
 
