@@ -277,7 +277,7 @@ const std::map<std::string, Tree>& expected_trees() {
   return trees;
 }
 
-TEST_F(MorphologyTest, BodyOrderAndParentsAreTheFactsLists) {
+TEST_F(MorphologyTest, BodyOrderAndParentsAreTheReferenceLists) {
   ASSERT_EQ(expected_trees().size(), 43u);
   for (const auto& [name, tree] : expected_trees()) {
     SCOPED_TRACE(name);
@@ -302,15 +302,15 @@ TEST_F(MorphologyTest, BodyOrderAndParentsAreTheFactsLists) {
 // 0.48 m long, is 5.4646 kg by that formula; the page says 5.47), so half a unit would be too
 // tight.
 
-void expect_mass(const mjModel* m, const std::string& body, double facts, double unit) {
+void expect_mass(const mjModel* m, const std::string& body, double expected, double unit) {
   const int b = body_id(m, body);
   ASSERT_GE(b, 0) << body;
-  EXPECT_NEAR(m->body_mass[b], facts, unit + 1e-9) << body;
+  EXPECT_NEAR(m->body_mass[b], expected, unit + 1e-9) << body;
 }
-void expect_total_mass(const mjModel* m, double facts, double unit) {
+void expect_total_mass(const mjModel* m, double expected, double unit) {
   double total = 0;
   for (int b = 1; b < m->nbody; ++b) total += m->body_mass[b];
-  EXPECT_NEAR(total, facts, unit + 1e-9);
+  EXPECT_NEAR(total, expected, unit + 1e-9);
 }
 
 TEST_F(MorphologyTest, MassesMatchTheFactsInferredMasses) {
@@ -412,7 +412,7 @@ TEST_F(MorphologyTest, WalkerJointsGearsAndOptions) {
     const int j = limb_joint(m.get(), b);
     EXPECT_EQ(m->jnt_axis[3 * j + 1], -1.0);
   }
-  // Geoms: capsules with the facts' radii, body geoms at friction 0.9, no self-collision.
+  // Geoms: capsules with the reference's radii, body geoms at friction 0.9, no self-collision.
   const std::pair<const char*, double> radii[] = {
       {"torso", 0.07}, {"left1", 0.056}, {"left2", 0.0448}, {"left3", 0.06}};
   for (const auto& [body, radius] : radii) {
