@@ -19,6 +19,7 @@
 #include <gtest/gtest.h>
 
 #include "amorph/sim/morphology.h"
+#include "support/temp_dir.h"
 #include "support/tolerance.h"
 
 namespace amorph::sim {
@@ -928,23 +929,7 @@ TEST_F(MorphologyTest, UnknownNamesSuggestTheClosest) {
   EXPECT_NE(error.find("did you mean 'nervenet_halfcheetah'"), std::string::npos) << error;
 }
 
-class TempDir {
- public:
-  TempDir() {
-    char tmpl[] = "/tmp/amorph_morphology_test.XXXXXX";
-    path_ = mkdtemp(tmpl);
-  }
-  ~TempDir() { std::filesystem::remove_all(path_); }
-  std::string write(const std::string& name, const std::string& text) const {
-    const std::string p = path_ + "/" + name;
-    std::ofstream(p, std::ios::binary) << text;
-    return p;
-  }
-  const std::string& path() const { return path_; }
-
- private:
-  std::string path_;
-};
+using amorph::testing::TempDir;
 
 TEST_F(MorphologyTest, UserFilesLoadByPathWithGenericOrBorrowedRules) {
   TempDir dir;

@@ -3,7 +3,6 @@
 // 300-step trajectory, to 1e-9 relative. The expected figures were written from the reference's
 // own files (tests/data/reference_bodies; tests/README.md says how), not from our generator.
 #include <gtest/gtest.h>
-#include <stdlib.h>
 #include <sys/stat.h>
 
 #include <filesystem>
@@ -13,6 +12,7 @@
 #include "amorph/sim/env.h"
 #include "amorph/sim/morphology.h"
 #include "support/model_figures.h"
+#include "support/temp_dir.h"
 
 namespace amorph::sim {
 namespace {
@@ -51,21 +51,14 @@ TEST(ReferenceBodies, EveryNamedMorphologyHasFigures) { EXPECT_EQ(morphology_nam
 // A folder laid out as the reference's: xmls/NAME.xml whose ../../misc/ includes are absent.
 class ReferenceFolder {
  public:
-  ReferenceFolder() {
-    char tmpl[] = "/tmp/amorph_reference_bodies_test.XXXXXX";
-    root_ = mkdtemp(tmpl);
-    std::filesystem::create_directories(root_ + "/environments/xmls");
-  }
-  ~ReferenceFolder() { std::filesystem::remove_all(root_); }
+  ReferenceFolder() { std::filesystem::create_directories(dir_.path() + "/environments/xmls"); }
   std::string write(const std::string& name, const std::string& text) const {
-    const std::string path = root_ + "/environments/xmls/" + name;
-    std::ofstream(path, std::ios::binary) << text;
-    return path;
+    return dir_.write("environments/xmls/" + name, text);
   }
-  const std::string& root() const { return root_; }
+  const std::string& root() const { return dir_.path(); }
 
  private:
-  std::string root_;
+  testing::TempDir dir_{"amorph_reference_bodies_test"};
 };
 
 void replace_all(std::string& text, const std::string& from, const std::string& to) {
