@@ -692,26 +692,27 @@ FamilyDefinition nervenet_ostrich_family() {
   return f;
 }
 
-FamilyDefinition nervenet_halfcheetah_family() {
-  FamilyDefinition f = nervenet_family("nervenet_halfcheetah", subset_of<nervenet_halfcheetah>);
+// The two NerveNet cheetahs: cheetah-like cost and noise, bounded state, site heights.
+FamilyDefinition nervenet_cheetah_family(const char* name, ModelBuilder build,
+                                         std::vector<SiteHeightCheck> site_heights) {
+  FamilyDefinition f = nervenet_family(name, build);
   f.rules.ctrl_cost = 0.1;
   f.rules.require_finite_bounded_state = true;
-  f.rules.site_heights = {{"tip", 1.2}, {"front", 0.7}, {"back", 0.7}};
+  f.rules.site_heights = std::move(site_heights);
   f.limb_types = kNerveNetCheetahLimbTypes;
   f.intended_limb_types = kNerveNetCheetahIntendedLimbTypes;
   f.reset_noise = ResetNoise::kCheetah;
   return f;
 }
 
+FamilyDefinition nervenet_halfcheetah_family() {
+  return nervenet_cheetah_family("nervenet_halfcheetah", subset_of<nervenet_halfcheetah>,
+                                 {{"tip", 1.2}, {"front", 0.7}, {"back", 0.7}});
+}
+
 FamilyDefinition nervenet_fullcheetah_family() {
-  FamilyDefinition f = nervenet_family("nervenet_fullcheetah", subset_of<nervenet_fullcheetah>);
-  f.rules.ctrl_cost = 0.1;
-  f.rules.require_finite_bounded_state = true;
-  f.rules.site_heights = {{"front", 0.7}, {"back", 0.7}};
-  f.limb_types = kNerveNetCheetahLimbTypes;
-  f.intended_limb_types = kNerveNetCheetahIntendedLimbTypes;
-  f.reset_noise = ResetNoise::kCheetah;
-  return f;
+  return nervenet_cheetah_family("nervenet_fullcheetah", subset_of<nervenet_fullcheetah>,
+                                 {{"front", 0.7}, {"back", 0.7}});
 }
 
 FamilyDefinition nervenet_hopper_family() {
