@@ -33,7 +33,7 @@ endif()
 
 # runtime/node: amorph serve (the LCM policy node; builds without MuJoCo and the trainer).
 if(TARGET amorph_node)
-  target_sources(amorph PRIVATE cmd_serve.cpp)
+  target_sources(amorph PRIVATE cmd_serve.cpp cmd_keygen.cpp)
   target_link_libraries(amorph PRIVATE amorph_node)
   target_compile_definitions(amorph PRIVATE AMORPH_HAVE_LCM=1)
 endif()

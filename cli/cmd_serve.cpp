@@ -43,20 +43,51 @@ void print_stats(node::PolicyNode& n, double period_s, int64_t window_ns, const 
   }
   const Percentiles p = percentiles(act_us);
   const node::NodeStats st = n.stats();
+  std::string extra;
+  if (st.restarts) extra += " | robot restarts " + std::to_string(st.restarts);
+  if (st.resyncs) extra += " | resyncs " + std::to_string(st.resyncs);
+  if (drop_list(st.action_drops) != "none") extra += " | drops (act): " + drop_list(st.action_drops);
+  if (st.publish_failures) extra += " | publish failures " + std::to_string(st.publish_failures);
   std::fprintf(stderr,
                "amorph serve: %s%d robots | %.1f calls/s | batch mean %.2f max %d | act p50 %.1f us "
                "p99 %.1f us max %.1f us | answered %llu | drops (obs): %s | drops (morph): %s%s\n",
                label, n.live_robots(window_ns), period_s > 0 ? act_us.size() / period_s : 0.0,
                act_us.empty() ? 0.0 : batch_sum / act_us.size(), batch_max, p.p50, p.p99, p.max,
                static_cast<unsigned long long>(st.answered), drop_list(st.observation_drops).c_str(),
-               drop_list(st.morphology_drops).c_str(),
-               st.publish_failures ? (" | publish failures " +
-                                      std::to_string(st.publish_failures)).c_str()
-                                   : "");
+               drop_list(st.morphology_drops).c_str(), extra.c_str());
   std::fflush(stderr);
 }
 
+// How often the main thread looks for another node between stats lines, and how often it says
+// so again while the other node goes on.
+constexpr double kOtherNodeCheckSeconds = 0.5;
+constexpr double kOtherNodeRepeatSeconds = 10;
+
 double monotonic_s() { return monotonic_ns() * 1e-9; }
+
+// Another node's actions on our channel: said at once, and again every kOtherNodeRepeatSeconds
+// while it goes on (and at exit if anything new was heard).
+struct OtherNodeWarning {
+  uint64_t reported = 0;
+  double last_s = -1e9;
+};
+void warn_other_node(const node::NodeStats& st, int64_t own_id, OtherNodeWarning* w,
+                     bool at_exit = false) {
+  const double now = monotonic_s();
+  if (st.other_node_actions == w->reported) return;
+  if (!at_exit && now - w->last_s < kOtherNodeRepeatSeconds && w->reported > 0) return;
+  w->last_s = now;
+  std::fprintf(stderr,
+               "amorph serve: WARNING: another policy node (id %016llx%s) answers robots on this "
+               "LCM network: %llu of its actions heard so far. Robots follow one node each; two "
+               "nodes fight over every robot. This node is %016llx.\n",
+               static_cast<unsigned long long>(st.other_node_id),
+               st.other_node_authenticated ? ", holding our key" : "",
+               static_cast<unsigned long long>(st.other_node_actions),
+               static_cast<unsigned long long>(own_id));
+  std::fflush(stderr);
+  w->reported = st.other_node_actions;
+}
 
 }  // namespace
 
@@ -68,6 +99,11 @@ int run_serve(int argc, char** argv) {
       "one act_batch call.\nRuns until SIGINT or SIGTERM.",
       "Robots of any morphology up to --max-limbs limbs are served, up to --max-robots at once.\n"
       "Malformed, oversized, stale or non-finite messages are dropped and counted by reason.\n"
+      "Robot slots go to robots that announce their morphology (morphology_t); a robot that\n"
+      "announces a new incarnation (it restarted) is served again at once. Another node's\n"
+      "actions on the channel are reported at once (WARNING on stderr).\n"
+      "--auth-key FILE: only messages whose MAC verifies under the shared key are taken, and\n"
+      "every action is signed (docs/lcm.md, Authenticated control).\n"
       "Stats on stderr every --stats-seconds: robots heard from in that period, act_batch calls\n"
       "per second, batch sizes, act time p50/p99/max, drops by reason (totals since start).\n"
       "Use udpm only with ttl=0 and inside a network namespace with a multicast route on lo\n"
@@ -82,6 +118,9 @@ int run_serve(int argc, char** argv) {
   args.option("--receive-cpu", "C", "pin the receive thread to CPU C (-1: do not pin)", "-1");
   args.option("--rt-priority", "P", "run every thread SCHED_FIFO at P (1..99, root; 0: do not)",
               "0");
+  args.option("--auth-key", "FILE",
+              "take only messages signed with this key, sign every action (amorph keygen FILE)",
+              "");
   if (!args.parse(argc, argv)) return args.exit_code();
   const long long max_limbs = args.integer("--max-limbs");
   const long long max_robots = args.integer("--max-robots");
@@ -121,6 +160,14 @@ int run_serve(int argc, char** argv) {
   }
 
   node::NodeOptions o;
+  if (!args.str("--auth-key").empty()) {
+    node::KeyResult key = node::MessageKey::load_file(args.str("--auth-key"));
+    if (!key.ok()) {
+      std::fprintf(stderr, "amorph serve: %s\n", key.error.c_str());
+      return 1;
+    }
+    o.auth_key = key.key;
+  }
   o.lcm_url = args.str("--lcm-url");
   o.max_limbs = static_cast<int>(max_limbs);
   o.max_robots = static_cast<int>(max_robots);
@@ -137,15 +184,18 @@ int run_serve(int argc, char** argv) {
   const NetworkConfig& c = loaded.policy->config();
   std::fprintf(stderr,
                "amorph serve: %s (%s kernels, %d features per limb) for up to %lld robots of up to "
-               "%lld limbs on %s\n",
+               "%lld limbs on %s%s (node %016llx)\n",
                args.str("--policy").c_str(), loaded.policy->kernel_name(), c.features_per_token,
-               max_robots, max_limbs, o.lcm_url.c_str());
+               max_robots, max_limbs, o.lcm_url.c_str(),
+               o.auth_key ? ", authenticated" : "", static_cast<unsigned long long>(n.node_id()));
   std::fflush(stderr);
 
   double last = monotonic_s();
   int signal_number = 0;
+  OtherNodeWarning other_node;
   while (true) {
-    const double wait_s = stats_s > 0 ? std::max(0.0, last + stats_s - monotonic_s()) : 3600.0;
+    const double until_stats = stats_s > 0 ? std::max(0.0, last + stats_s - monotonic_s()) : 3600.0;
+    const double wait_s = std::min(until_stats, kOtherNodeCheckSeconds);
     timespec timeout{static_cast<time_t>(wait_s),
                      static_cast<long>((wait_s - static_cast<time_t>(wait_s)) * 1e9)};
     const int sig = sigtimedwait(&stop_signals, nullptr, &timeout);
@@ -153,6 +203,7 @@ int run_serve(int argc, char** argv) {
       signal_number = sig;
       break;
     }
+    warn_other_node(n.stats(), n.node_id(), &other_node);
     const double now = monotonic_s();
     if (stats_s > 0 && now - last >= stats_s) {
       print_stats(n, now - last, static_cast<int64_t>((now - last) * 1e9), "");
@@ -160,6 +211,7 @@ int run_serve(int argc, char** argv) {
     }
   }
   n.stop();
+  warn_other_node(n.stats(), n.node_id(), &other_node, true);
   const double now = monotonic_s();
   print_stats(n, now - last, static_cast<int64_t>(std::max(now - last, 1.0) * 1e9), "final: ");
   std::fprintf(stderr, "amorph serve: stopped on %s\n", signal_number == SIGINT ? "SIGINT" : "SIGTERM");

@@ -20,6 +20,12 @@ std::atomic<bool> g_stop{false};
 void on_stop_signal(int) { g_stop.store(true); }
 constexpr int kExitInterrupted = 130;  // 128 + SIGINT, as shells report it
 
+std::string node_id_text(int64_t id) {
+  char text[20];
+  std::snprintf(text, sizeof text, "%016llx", static_cast<unsigned long long>(id));
+  return text;
+}
+
 void drops_json(Json& j, const uint64_t (&drops)[node::kDropReasons]) {
   j.begin_object();
   for (int i = 1; i < node::kDropReasons; ++i)
@@ -41,10 +47,14 @@ int run_sim(int argc, char** argv) {
       "--robot-id-base + r; its morphology is announced at start and every --announce-seconds.\n"
       "--json: {\"robots\": [{\"env\", \"robot_id\", \"limbs\", \"steps\", \"answered\",\n"
       "\"deadline_misses\", \"rtt_p50_us\", \"rtt_p99_us\", \"rtt_max_us\", \"return\", \"episodes\",\n"
-      "\"dropped\"}], \"control_steps\", \"overruns\", \"wall_s\", ...}; \"return\" is the sum of\n"
-      "rewards over the run; rtt_* are null when nothing was answered; \"all\" pools every robot\n"
+      "\"dropped\", \"node_ids\", \"node_switches\"}], \"control_steps\", \"overruns\", \"wall_s\",\n"
+      "...}; \"return\" is the sum of rewards over the run; rtt_* are null when nothing was\n"
+      "answered; \"all\" pools every robot\n"
       "(steps, deadline_misses, miss_rate, rtt_p50/p99/p999/max_us). SIGINT/SIGTERM end the run\n"
-      "early with a summary (exit status 130). Exit status 1 when a robot got no answer at all.\n"
+      "early with a summary (exit status 130). Exit status 1 when a robot got no answer at all, or\n"
+      "when two policy nodes answered one robot (a WARNING on stderr names them).\n"
+      "--auth-key FILE: every observation and announcement carries a MAC under the shared key\n"
+      "and only actions with a valid MAC are taken (docs/lcm.md, Authenticated control).\n"
       "Use udpm only with ttl=0 inside a network namespace (docs/lcm.md).");
   args.option("--envs", "A,B,...", "morphology names or MJCF paths, one robot each", "", true);
   args.option("--rate", "HZ", "control steps per second (wall clock)", "500");
@@ -56,6 +66,8 @@ int run_sim(int argc, char** argv) {
   args.option("--announce-seconds", "S", "seconds between morphology announcements", "1");
   args.option("--cpu", "C", "pin the loop to CPU C (-1: do not pin)", "-1");
   args.option("--rt-priority", "P", "run SCHED_FIFO at P (1..99, root; 0: do not)", "0");
+  args.option("--auth-key", "FILE",
+              "sign every message and take only signed actions (amorph keygen FILE)", "");
   args.flag("--lockstep", "wait for every answer instead of the wall clock");
   args.flag("--json", "the summary as one JSON object on stdout");
   if (!args.parse(argc, argv)) return args.exit_code();
@@ -79,6 +91,20 @@ int run_sim(int argc, char** argv) {
   if (!(o.policy_timeout_ms >= 0)) return args.usage_error("--policy-timeout-ms must be >= 0");
   if (!(o.announce_period_s > 0)) return args.usage_error("--announce-seconds must be > 0");
 
+  if (!args.str("--auth-key").empty()) {
+    node::KeyResult key = node::MessageKey::load_file(args.str("--auth-key"));
+    if (!key.ok()) {
+      std::fprintf(stderr, "amorph sim: %s\n", key.error.c_str());
+      return 1;
+    }
+    o.auth_key = key.key;
+  }
+  bool two_nodes = false;
+  o.on_warning = [&two_nodes](const std::string& text) {
+    two_nodes = true;
+    std::fprintf(stderr, "amorph sim: WARNING: %s\n", text.c_str());
+    std::fflush(stderr);
+  };
   if (rt_priority > 0) {  // before LCM starts its receive thread, which inherits it
     const std::string error = node::set_realtime_priority(static_cast<int>(rt_priority));
     if (!error.empty()) {
@@ -112,6 +138,10 @@ int run_sim(int argc, char** argv) {
       j.field("return", r.total_return).field("episodes", r.episodes);
       j.key("dropped");
       drops_json(j, r.drops);
+      j.key("node_ids").begin_array();
+      for (int64_t id : r.node_ids) j.value(node_id_text(id));
+      j.end_array();
+      j.field("node_switches", r.node_switches);
       j.end_object();
     }
     j.end_array();
@@ -157,6 +187,16 @@ int run_sim(int argc, char** argv) {
   // Exit status: 130 after SIGINT/SIGTERM (like `amorph train`), 1 when a robot was never
   // answered (no policy node, or none that serves it), else 0.
   if (g_stop.load()) return kExitInterrupted;
+  if (two_nodes) {
+    long long contested = 0;
+    for (const sim::RobotReport& r : report.robots)
+      contested += r.drops[static_cast<int>(node::Drop::kOtherNode)] > 0;
+    std::fprintf(stderr,
+                 "amorph sim: %lld of %zu robots were answered by two policy nodes at once (the "
+                 "warnings above name them): stop one of them\n",
+                 contested, report.robots.size());
+    return 1;
+  }
   long long unanswered = 0;
   // Late answers count as answers here: a loaded machine is not a missing node.
   for (const sim::RobotReport& r : report.robots)

@@ -17,6 +17,7 @@ int run_bench(int argc, char** argv);
 int run_upgrade(int argc, char** argv);  // cmd_upgrade.cpp: an older policy file in the current format
 #ifdef AMORPH_HAVE_LCM
 int run_serve(int argc, char** argv);  // cmd_serve.cpp: the LCM policy node
+int run_keygen(int argc, char** argv);  // cmd_keygen.cpp: a key for authenticated control
 #endif
 #ifdef AMORPH_HAVE_BRIDGE
 int run_sim(int argc, char** argv);    // cmd_sim.cpp: MuJoCo robots over LCM

@@ -18,6 +18,8 @@ const Command kCommands[] = {
      run_upgrade},
 #ifdef AMORPH_HAVE_LCM
     {"serve", "the policy node: answer robots' observations with actions over LCM", run_serve},
+    {"keygen", "write a new key for authenticated LCM control (serve/sim --auth-key)",
+     run_keygen},
 #endif
 #ifdef AMORPH_HAVE_BRIDGE
     {"sim", "run MuJoCo robots in real time against a policy node over LCM", run_sim},

@@ -1,6 +1,8 @@
-// One LCM round trip, as a robot's controller does it: publish an observation_t of this robot's
-// limb tokens, wait for the action_t that answers it, print the actions. Needs a running policy
-// node (`amorph serve`) and nothing else of amorph: the message types are schemas/*.lcm.
+// One LCM round trip, as a robot's controller does it: announce the robot's body (morphology_t),
+// publish an observation_t of its limb tokens, wait for the action_t that answers it, print the
+// actions. Needs a running policy node (`amorph serve`); of amorph it uses only the message types
+// (schemas/*.lcm) and amorph/node/messages.h (channel names, morphology_hash, new_run_id, and
+// encode_message, which would also sign with a key: see docs/lcm.md).
 //
 // LCM traffic must stay on this host: run both inside a private network namespace, e.g.
 //   unshare -n sh -c 'ip link set lo up && ip route add 224.0.0.0/4 dev lo &&
@@ -14,6 +16,7 @@
 
 #include "amorph/node/messages.h"  // channel names, the default URL (udpm with ttl=0)
 #include "amorph_lcm/action_t.hpp"
+#include "amorph_lcm/morphology_t.hpp"
 #include "amorph_lcm/observation_t.hpp"
 
 namespace {
@@ -21,9 +24,9 @@ namespace {
 struct Answer {
   bool received = false;
   amorph_lcm::action_t action;
-  int64_t expected_sequence = 0;
+  int64_t incarnation = 0, expected_sequence = 0;
   void on_action(const lcm::ReceiveBuffer*, const std::string&, const amorph_lcm::action_t* a) {
-    if (a->robot_id == 1 && a->sequence == expected_sequence) {
+    if (a->robot_id == 1 && a->incarnation == incarnation && a->sequence == expected_sequence) {
       action = *a;
       received = true;
     }
@@ -42,20 +45,34 @@ int main() {
   Answer answer;
   lcm.subscribe(amorph::node::kActionChannel, &Answer::on_action, &answer);
 
-  // A 7-limb robot with 19 features per limb (the SMP token layout). Real robots fill tokens
-  // from their state (docs/reference.md §3.1); here they are random.
-  amorph_lcm::observation_t obs;
-  obs.n_limbs = 7;
-  obs.features_per_limb = 19;
+  // A 7-limb walker with 19 features per limb (the SMP token layout). The node serves only robots
+  // that announced their body, under the incarnation (this run of the robot) they announced.
+  amorph_lcm::morphology_t body{};
+  body.robot_id = 1;
+  body.features_per_limb = 19;
+  body.incarnation = amorph::node::new_run_id();
+  body.name = "walker_7_main";
+  body.limb_names = {"torso", "thigh", "leg", "foot", "thigh_left", "leg_left", "foot_left"};
+  body.parents = {-1, 0, 1, 2, 0, 4, 5};
+  body.n_limbs = static_cast<int32_t>(body.limb_names.size());
+  body.morphology_hash =
+      amorph::node::morphology_hash(body.limb_names, body.parents, body.features_per_limb);
+  lcm.publish(amorph::node::kMorphologyChannel, &body);
+
+  // Real robots fill tokens from their state (docs/reference.md §3.1); here they are random.
+  amorph_lcm::observation_t obs{};
+  obs.n_limbs = body.n_limbs;
+  obs.features_per_limb = body.features_per_limb;
   obs.n_tokens = obs.n_limbs * obs.features_per_limb;
-  obs.robot_id = 1;
-  obs.sequence = std::chrono::duration_cast<std::chrono::microseconds>(
-                     std::chrono::system_clock::now().time_since_epoch()).count();
+  obs.robot_id = body.robot_id;
+  obs.incarnation = body.incarnation;
+  obs.sequence = 0;  // +1 every control step
   obs.utime = 0;
-  obs.morphology_hash = 0;  // a real robot announces its body (morphology_t) and sends its hash
+  obs.morphology_hash = body.morphology_hash;
   std::mt19937 rng(1);
   std::normal_distribution<float> g(0.0f, 1.0f);
   for (int i = 0; i < obs.n_tokens; ++i) obs.tokens.push_back(g(rng));
+  answer.incarnation = obs.incarnation;
   answer.expected_sequence = obs.sequence;
 
   const auto start = std::chrono::steady_clock::now();

@@ -1,6 +1,7 @@
 # The runtime: load a policy file, run the transformer. Depends on flatbuffers (and Eigen, header
 # only, for users who map its buffers) and nothing else of this project.
 add_library(amorph_runtime STATIC
+  src/bounded_file.cpp
   src/crc32.cpp
   src/kernels_reference.cpp
   src/policy.cpp

@@ -148,8 +148,9 @@ TEST_F(BridgeNetns, NodeKilledAndRestartedMidRunTheSimHoldsAndControlResumes) {
 }
 
 // A node that misbehaves on purpose: answers everything twice (the second with other values),
-// one step in ten too late, and sends a future sequence, a wrong limb count, garbage and an
-// action for a robot that does not exist.
+// one step in ten too late, and sends a future sequence, a wrong limb count, garbage, an action
+// for a robot that does not exist, one for an earlier incarnation of the robot, and one as if
+// from a second node.
 class MisbehavingNode {
  public:
   explicit MisbehavingNode(int32_t robot_limbs) : lcm_(testing::kNamespacedUdpm), limbs_(robot_limbs) {
@@ -165,12 +166,16 @@ class MisbehavingNode {
   }
   bool good() { return lcm_.good(); }
   int64_t first_sequence = -1;
+  static constexpr int64_t kNodeId = 42;
 
  private:
-  void answer(int32_t robot, int64_t seq, int n, float value) {
+  void answer(int32_t robot, int64_t seq, int n, float value, int64_t node_id = kNodeId,
+              int64_t incarnation_offset = 0) {
     amorph_lcm::action_t a{};
     a.n_limbs = n;
     a.robot_id = robot;
+    a.incarnation = incarnation_ + incarnation_offset;
+    a.node_id = node_id;
     a.sequence = seq;
     a.compute_us = 1;
     a.batch_robots = 1;
@@ -183,6 +188,7 @@ class MisbehavingNode {
     if (node::decode_observation(rbuf->data, rbuf->data_size, {19, 64}, &o) != Drop::kNone)
       return;
     if (first_sequence < 0) first_sequence = o.sequence;
+    incarnation_ = o.incarnation;
     const int64_t k = o.sequence - first_sequence;
     if (k % 10 == 3) {  // too late: answered with the next one
       held_ = o.sequence;
@@ -201,11 +207,14 @@ class MisbehavingNode {
       lcm_.publish(node::kActionChannel, junk, sizeof junk);
     }
     if (k == 8) answer(999, o.sequence, o.n_limbs, -0.9f);  // not our robot
+    if (k == 9) answer(o.robot_id, o.sequence, o.n_limbs, -0.9f, kNodeId + 1);  // a second node
+    if (k == 10) answer(o.robot_id, o.sequence, o.n_limbs, -0.9f, kNodeId, 1);  // an earlier run
   }
   lcm::LCM lcm_;
   lcm::Subscription* sub_;
   int32_t limbs_;
   int64_t held_ = -1;
+  int64_t incarnation_ = 0;
   std::atomic<bool> stop_{false};
   std::thread thread_;
 };
@@ -216,6 +225,8 @@ TEST_F(BridgeNetns, DuplicateLateFutureAndForeignActionsAreIgnoredBySequence) {
   auto o = options(100, 1.0, true);  // 100 steps
   o.envs = {"walker_7_main"};
   o.policy_timeout_ms = 40;
+  std::vector<std::string> warnings;
+  o.on_warning = [&](const std::string& w) { warnings.push_back(w); };
   auto b = sim::SimBridge::create(o);
   ASSERT_TRUE(b.ok()) << b.error;
   const sim::BridgeReport rep = b.bridge->run();
@@ -227,8 +238,13 @@ TEST_F(BridgeNetns, DuplicateLateFutureAndForeignActionsAreIgnoredBySequence) {
   // Every answered step's duplicate, except that the last one may come after the run ended.
   EXPECT_GE(r.drops[static_cast<int>(Drop::kDuplicate)], 89u);
   EXPECT_LE(r.drops[static_cast<int>(Drop::kDuplicate)], 90u);
-  EXPECT_EQ(r.drops[static_cast<int>(Drop::kStale)], 10u) << "the late answers, each arriving "
-                                                             "with the next step's answer";
+  EXPECT_EQ(r.drops[static_cast<int>(Drop::kStale)], 10u + 1u)
+      << "the late answers, each arriving with the next step's answer, and the earlier run's";
+  EXPECT_EQ(r.drops[static_cast<int>(Drop::kOtherNode)], 1u);
+  ASSERT_EQ(warnings.size(), 1u) << "one warning per robot and other node";
+  EXPECT_NE(warnings[0].find("two policy nodes"), std::string::npos) << warnings[0];
+  EXPECT_EQ(r.node_ids, (std::vector<int64_t>{MisbehavingNode::kNodeId, MisbehavingNode::kNodeId + 1}));
+  EXPECT_EQ(r.node_switches, 0);
   EXPECT_EQ(r.drops[static_cast<int>(Drop::kUnexpectedSequence)], 1u);
   EXPECT_EQ(r.drops[static_cast<int>(Drop::kMorphologyMismatch)], 1u);
   EXPECT_EQ(rep.foreign_actions, 1u);

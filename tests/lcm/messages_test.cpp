@@ -1,13 +1,19 @@
 // The LCM messages: round trips through the generated encoder and every receiver check in
-// amorph/node/messages.h, including lying counts, every truncation and random bytes.
+// amorph/node/messages.h, including lying counts, every truncation and random bytes; the MACs
+// and key files of authenticated control (amorph/node/auth.h).
 #include <gtest/gtest.h>
+
+#include <sys/stat.h>
+#include <unistd.h>
 
 #include <cmath>
 #include <cstring>
+#include <fstream>
 #include <random>
 
 #include "amorph/node/messages.h"
 #include "lcm/wire.h"
+#include "support/temp_dir.h"
 
 namespace amorph::node {
 namespace {
@@ -25,6 +31,7 @@ observation_t make_observation(int n_limbs, int F = kF) {
   m.features_per_limb = F;
   m.n_tokens = n_limbs * F;
   m.robot_id = 7;
+  m.incarnation = 0x1234'5678'9abc;
   m.sequence = 1'700'000'000'000'000 + 42;
   m.utime = 123456789;
   m.morphology_hash = -5;
@@ -59,6 +66,7 @@ TEST(Messages, ObservationRoundTrip) {
   EXPECT_EQ(out.features_per_limb, kF);
   EXPECT_EQ(out.robot_id, 7);
   EXPECT_EQ(out.sequence, m.sequence);
+  EXPECT_EQ(out.incarnation, m.incarnation);
   EXPECT_EQ(out.utime, m.utime);
   EXPECT_EQ(out.morphology_hash, -5);
   EXPECT_EQ(out.tokens, m.tokens);
@@ -83,6 +91,20 @@ TEST(Messages, ShapeFieldOffsetsMatchTheGeneratedEncoder) {
   __int32_t_decode_array(ab.data(), 8, static_cast<int>(ab.size()), &v, 1);
   EXPECT_EQ(v, 5);
   EXPECT_EQ(static_cast<int>(ab.size()), action_bytes(5));
+  // The mac field is the last kMacBytes of every message (sign() and verify() rely on it).
+  for (uint8_t& x : m.mac) x = 0xa5;
+  b = encode(m);
+  for (size_t i = b.size() - kMacBytes; i < b.size(); ++i) EXPECT_EQ(b[i], 0xa5) << i;
+  morphology_t mm{};
+  mm.n_limbs = 1;
+  mm.limb_names = {"torso"};
+  mm.parents = {-1};
+  for (uint8_t& x : mm.mac) x = 0x5a;
+  auto mb = encode(mm);
+  for (size_t i = mb.size() - kMacBytes; i < mb.size(); ++i) EXPECT_EQ(mb[i], 0x5a) << i;
+  // morphology_t's strings start after n_limbs, robot_id, F, incarnation and the hash.
+  __int32_t_decode_array(mb.data(), 36, static_cast<int>(mb.size()), &v, 1);
+  EXPECT_EQ(v, 1) << "the (empty) name's length field, with its zero";
 }
 
 TEST(Messages, ObservationEveryRule) {
@@ -224,6 +246,7 @@ morphology_t make_morphology() {
   m.n_limbs = 7;
   m.robot_id = 2;
   m.features_per_limb = kF;
+  m.incarnation = 31;
   m.name = "walker_7_main";
   m.morphology_hash = morphology_hash(m.limb_names, m.parents, kF);
   return m;
@@ -259,6 +282,9 @@ TEST(Messages, MorphologyRoundTripAndRules) {
     morphology_t x = make_morphology();
     x.morphology_hash ^= 1;
     EXPECT_EQ(decode_morph(encode(x)), Drop::kBadMorphology);
+    x = make_morphology();
+    x.incarnation = 0;  // senders draw a non-zero one
+    EXPECT_EQ(decode_morph(encode(x)), Drop::kBadMorphology);
   }
   {
     morphology_t x = make_morphology();
@@ -271,7 +297,7 @@ TEST(Messages, MorphologyRoundTripAndRules) {
   }
   {
     // String lengths that lie: zero (lcm-gen would assign length -1), negative, past the end.
-    const int first_name_len_at = 28;
+    const int first_name_len_at = 36;
     for (int32_t lie : {0, -7, 1 << 30, 1000}) {
       auto c = b;
       poke_i32(c, first_name_len_at, lie);
@@ -312,6 +338,112 @@ TEST(Messages, MorphologyHashSeesEveryPart) {
   EXPECT_NE(h, morphology_hash(m.limb_names, parents, kF));
   // The zero after each name separates them: ("ab","c") is not ("a","bc").
   EXPECT_NE(morphology_hash({"ab", "c"}, {-1, 0}, kF), morphology_hash({"a", "bc"}, {-1, 0}, kF));
+}
+
+std::shared_ptr<const MessageKey> test_key(uint8_t seed) {
+  uint8_t bytes[kKeyBytes];
+  for (size_t i = 0; i < kKeyBytes; ++i) bytes[i] = static_cast<uint8_t>(seed + 31 * i);
+  KeyResult k = MessageKey::from_bytes(bytes);
+  EXPECT_TRUE(k.ok()) << k.error;
+  return k.key;
+}
+
+// Authenticated control: a signed message of each type decodes under its key, and one flipped
+// bit anywhere (or another key, or no signature) is refused. The MAC itself is libsodium's
+// crypto_auth; this checks that every byte is covered and that the field sits where sign() puts
+// it.
+TEST(Messages, EverySignedByteIsCoveredByTheMac) {
+  const auto key = test_key(1), other = test_key(2);
+  const auto obs = amorph::testing::encode_message(make_observation(3), key.get());
+  const auto morph = amorph::testing::encode_message(make_morphology(), key.get());
+  action_t a{};
+  a.n_limbs = 2;
+  a.incarnation = 5;
+  a.node_id = 6;
+  a.actions = {0.5f, -0.5f};
+  const auto act = amorph::testing::encode_message(a, key.get());
+  observation_t o{};
+  morphology_t m{};
+  action_t ao{};
+  ASSERT_EQ(decode_observation(obs.data(), obs.size(), kLimits, &o, key.get()), Drop::kNone);
+  ASSERT_EQ(decode_morphology(morph.data(), morph.size(), &m, key.get()), Drop::kNone);
+  ASSERT_EQ(decode_action(act.data(), act.size(), kMaxLimbs, &ao, key.get()), Drop::kNone);
+  // Without a key the MAC is not looked at; under another key, or unsigned, it is refused.
+  EXPECT_EQ(decode_observation(obs.data(), obs.size(), kLimits, &o), Drop::kNone);
+  EXPECT_EQ(decode_observation(obs.data(), obs.size(), kLimits, &o, other.get()), Drop::kBadMac);
+  const auto unsigned_obs = amorph::testing::encode_message(make_observation(3));
+  EXPECT_EQ(decode_observation(unsigned_obs.data(), unsigned_obs.size(), kLimits, &o, key.get()),
+            Drop::kBadMac);
+  for (size_t bit = 0; bit < 8 * obs.size(); ++bit) {
+    auto c = obs;
+    c[bit / 8] ^= static_cast<uint8_t>(1u << (bit % 8));
+    ASSERT_NE(decode_observation(c.data(), c.size(), kLimits, &o, key.get()), Drop::kNone) << bit;
+  }
+  for (size_t bit = 0; bit < 8 * morph.size(); ++bit) {
+    auto c = morph;
+    c[bit / 8] ^= static_cast<uint8_t>(1u << (bit % 8));
+    ASSERT_NE(decode_morphology(c.data(), c.size(), &m, key.get()), Drop::kNone) << bit;
+  }
+  for (size_t bit = 0; bit < 8 * act.size(); ++bit) {
+    auto c = act;
+    c[bit / 8] ^= static_cast<uint8_t>(1u << (bit % 8));
+    ASSERT_NE(decode_action(c.data(), c.size(), kMaxLimbs, &ao, key.get()), Drop::kNone) << bit;
+  }
+}
+
+TEST(Messages, KeyFilesAreReadStrictlyAndNeverOverwritten) {
+  amorph::testing::TempDir dir("amorph_key_test");
+  const std::string path = dir.path() + "/key";
+  ASSERT_EQ(write_key_file(path), "");
+  struct stat st {};
+  ASSERT_EQ(::stat(path.c_str(), &st), 0);
+  EXPECT_EQ(st.st_mode & 0777, 0600u);
+  KeyResult k = MessageKey::load_file(path);
+  ASSERT_TRUE(k.ok()) << k.error;
+  const std::string again = write_key_file(path);
+  EXPECT_NE(again.find("never overwritten"), std::string::npos) << again;
+  EXPECT_TRUE(MessageKey::load_file(path).ok()) << "the refused overwrite changed the file";
+  // Two new keys differ; a message signed under one does not verify under the other.
+  const std::string path2 = dir.path() + "/key2";
+  ASSERT_EQ(write_key_file(path2), "");
+  KeyResult k2 = MessageKey::load_file(path2);
+  ASSERT_TRUE(k2.ok());
+  auto signed_obs = amorph::testing::encode_message(make_observation(2), k.key.get());
+  EXPECT_TRUE(k.key->verify(signed_obs.data(), signed_obs.size()));
+  EXPECT_FALSE(k2.key->verify(signed_obs.data(), signed_obs.size()));
+
+  auto write = [&](const std::string& name, const std::string& text, mode_t mode) {
+    const std::string p = dir.path() + "/" + name;
+    std::ofstream(p) << text;
+    ::chmod(p.c_str(), mode);
+    return p;
+  };
+  const std::string hex(64, 'a');
+  EXPECT_TRUE(MessageKey::load_file(write("crlf", hex + "\r\n", 0600)).ok());
+  EXPECT_TRUE(MessageKey::load_file(write("upper", std::string(64, 'F'), 0400)).ok());
+  auto refused = [](const std::string& p, const char* why) {
+    KeyResult r = MessageKey::load_file(p);
+    EXPECT_FALSE(r.ok()) << p;
+    EXPECT_NE(r.error.find(why), std::string::npos) << r.error;
+  };
+  refused(write("open", hex, 0644), "chmod 600");
+  refused(write("group", hex, 0640), "mode 0640");
+  refused(write("short", hex.substr(2), 0600), "64 hex digits");
+  refused(write("bad", std::string(63, 'a') + "g", 0600), "64 hex digits");
+  refused(write("big", std::string(kMaxKeyFileBytes + 1, 'a'), 0600), "limit");
+  refused(dir.path(), "directory");
+  refused(dir.path() + "/missing", "No such file");
+  const std::string fifo = dir.path() + "/fifo";
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  refused(fifo, "not a regular file");  // and returns: O_NONBLOCK
+}
+
+TEST(Messages, RunIdsAreNonZeroAndDistinct) {
+  std::vector<int64_t> ids;
+  for (int i = 0; i < 1000; ++i) ids.push_back(new_run_id());
+  for (int64_t id : ids) EXPECT_NE(id, 0);
+  std::sort(ids.begin(), ids.end());
+  EXPECT_EQ(std::adjacent_find(ids.begin(), ids.end()), ids.end());
 }
 
 TEST(Messages, DropNamesAreDistinct) {

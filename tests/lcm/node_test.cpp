@@ -1,9 +1,11 @@
 // The policy node in process over memq://: end to end against Session::act on the same tokens,
 // batching of robots with different limb counts, every fault a robot can send (counted by reason,
-// never answered, never fatal), robot slots, announcements, and the lock-free hand-off.
+// never answered, never fatal), robot slots and squatters, announcements, restarts and
+// incarnations, authenticated control, a second node, and the lock-free hand-off.
 #include <gtest/gtest.h>
 
 #include <chrono>
+#include <map>
 #include <cmath>
 #include <random>
 #include <thread>
@@ -14,13 +16,16 @@
 #include "amorph/policy_writer.h"
 #include "amorph/session.h"
 #include "lcm/robot_client.h"
+#include "lcm/wire.h"
 #include "support/random_policy.h"
 #include "support/tolerance.h"
 
 namespace amorph::node {
 namespace {
 
+using amorph::testing::chain_announcement;
 using amorph::testing::eventually;
+using amorph::testing::observation_of;
 using amorph::testing::RobotClient;
 using namespace std::chrono_literals;
 
@@ -52,8 +57,14 @@ class NodeMemq : public ::testing::Test {
     NodeResult r = PolicyNode::create(policy_, o, lcm_.get());
     ASSERT_TRUE(r.ok()) << r.error;
     node_ = std::move(r.node);
-    client_ = std::make_unique<RobotClient>(lcm_.get(), /*own_thread=*/false);
+    client_ = std::make_unique<RobotClient>(lcm_.get(), /*own_thread=*/false, o.auth_key.get());
     node_->start();
+  }
+  // Announces robot `robot` as a chain of n_limbs (memq keeps the order: the node has it before
+  // any observation published after it).
+  void announce(int32_t robot, int n_limbs, int64_t incarnation = 0) {
+    client_->announce(robot, n_limbs, kF, incarnation);
+    announced_[robot] = n_limbs;
   }
   void TearDown() override {
     if (node_) node_->stop();
@@ -64,8 +75,10 @@ class NodeMemq : public ::testing::Test {
     return node_->stats().observation_drops[static_cast<int>(d)];
   }
   uint64_t morph_drops(Drop d) const { return node_->stats().morphology_drops[static_cast<int>(d)]; }
-  // Publishes good tokens and checks the answer: the node is alive and correct.
+  // Publishes good tokens (announcing the robot first if it was not) and checks the answer: the
+  // node is alive and correct.
   void expect_answer(int32_t robot, int64_t seq, int n_limbs, uint32_t seed) {
+    if (!announced_.count(robot)) announce(robot, n_limbs);
     auto tokens = amorph::testing::random_tokens(n_limbs, kF, seed);
     client_->observe(robot, seq, n_limbs, kF, tokens);
     auto a = client_->wait_for(robot, seq);
@@ -79,6 +92,7 @@ class NodeMemq : public ::testing::Test {
   std::unique_ptr<lcm::LCM> lcm_;
   std::unique_ptr<PolicyNode> node_;
   std::unique_ptr<RobotClient> client_;
+  std::map<int32_t, int> announced_;
 };
 
 TEST_F(NodeMemq, AnswersEqualSessionActOnTheSameTokens) {
@@ -95,6 +109,7 @@ TEST_F(NodeMemq, ManyRobotsOfDifferentLimbCountsAreEachAnsweredCorrectly) {
   for (int step = 0; step < 30; ++step) {
     tokens.clear();
     for (size_t r = 0; r < limbs.size(); ++r) {
+      if (step == 0) announce(static_cast<int32_t>(r), limbs[r]);
       tokens.push_back(amorph::testing::random_tokens(limbs[r], kF, 7 * step + r));
       client_->observe(static_cast<int32_t>(r), step, limbs[r], kF, tokens.back());
     }
@@ -129,7 +144,7 @@ TEST_F(NodeMemq, EveryFaultIsDroppedCountedAndNeverAnswered) {
   amorph_lcm::action_t foreign{};
   foreign.n_limbs = 4;
   foreign.actions.assign(4, 0.0f);
-  client_->publish_raw(kObservationChannel, RobotClient::encode(foreign));
+  client_->publish_raw(kObservationChannel, client_->encode(foreign));
   // Wrong sizes: n_tokens that disagrees with n_limbs x F; a truncated message.
   {
     amorph_lcm::observation_t m{};
@@ -139,10 +154,10 @@ TEST_F(NodeMemq, EveryFaultIsDroppedCountedAndNeverAnswered) {
     m.tokens.assign(static_cast<size_t>(m.n_tokens), 0.1f);
     m.robot_id = 5;
     m.sequence = 2;
-    client_->publish_raw(kObservationChannel, RobotClient::encode(m));
+    client_->publish_raw(kObservationChannel, client_->encode(m));
     m.n_tokens = 4 * kF;
     m.tokens.assign(static_cast<size_t>(m.n_tokens), 0.1f);
-    auto b = RobotClient::encode(m);
+    auto b = client_->encode(m);
     b.resize(b.size() - 3);
     client_->publish_raw(kObservationChannel, b);
   }
@@ -159,8 +174,22 @@ TEST_F(NodeMemq, EveryFaultIsDroppedCountedAndNeverAnswered) {
   // Stale and duplicate sequence numbers (robot 5 last had sequence 1 accepted).
   client_->observe(5, 1, 4, kF, amorph::testing::random_tokens(4, kF, 5));
   client_->observe(5, 0, 4, kF, amorph::testing::random_tokens(4, kF, 6));
+  // Sequences that leap ahead (a corrupt or forged one would lock the robot out).
+  client_->observe(5, 2 + kMaxSequenceStep, 4, kF, amorph::testing::random_tokens(4, kF, 7));
+  client_->observe(5, INT64_MAX, 4, kF, amorph::testing::random_tokens(4, kF, 7));
+  // A robot nobody announced, robot 5 under another incarnation, robot 5 with another body.
+  const auto body5 = chain_announcement(5, 4, kF, 1 + 5);
+  client_->publish_raw(kObservationChannel,
+                       client_->encode(observation_of(chain_announcement(77, 4, kF, 78), 1,
+                                                      amorph::testing::random_tokens(4, kF, 8))));
+  auto other_run = observation_of(body5, 5, amorph::testing::random_tokens(4, kF, 8));
+  other_run.incarnation = 12345;
+  client_->publish_raw(kObservationChannel, client_->encode(other_run));
+  auto other_body = observation_of(body5, 6, amorph::testing::random_tokens(4, kF, 8));
+  other_body.morphology_hash ^= 1;
+  client_->publish_raw(kObservationChannel, client_->encode(other_body));
 
-  ASSERT_TRUE(eventually([&] { return obs_drops(Drop::kStale) >= 2; }));
+  ASSERT_TRUE(eventually([&] { return obs_drops(Drop::kMorphologyMismatch) >= 1; }));
   EXPECT_EQ(obs_drops(Drop::kWrongType) + obs_drops(Drop::kTruncated), 51u + 1u)
       << "garbage: 50 random messages, one 3-byte message, one action_t";
   EXPECT_GE(obs_drops(Drop::kTruncated), 1u);  // at least the 3-byte one
@@ -170,69 +199,205 @@ TEST_F(NodeMemq, EveryFaultIsDroppedCountedAndNeverAnswered) {
   EXPECT_EQ(obs_drops(Drop::kNoLimbs), 1u);
   EXPECT_EQ(obs_drops(Drop::kWrongFeatures), 1u);
   EXPECT_EQ(obs_drops(Drop::kStale), 2u);
+  EXPECT_EQ(obs_drops(Drop::kSequenceJump), 2u);
+  EXPECT_EQ(obs_drops(Drop::kUnannounced), 2u);
+  EXPECT_EQ(obs_drops(Drop::kMorphologyMismatch), 1u);
   EXPECT_EQ(node_->stats().observations, 1u);
   // Nothing refused was answered, and the node still serves.
   for (int64_t seq = 2; seq <= 7; ++seq) EXPECT_EQ(client_->count(5, seq), 0) << seq;
+  EXPECT_EQ(client_->count(5, INT64_MAX), 0);
+  EXPECT_EQ(client_->count(77, 1), 0);
   EXPECT_EQ(client_->count(5, 1), 1) << "a duplicate observation must not be answered again";
   expect_answer(5, 8, 4, 9);
   expect_answer(6, 1, 32, 10);
 }
 
-TEST_F(NodeMemq, RobotSlotsAreLimitedAndReclaimedWhenIdle) {
+TEST_F(NodeMemq, RobotSlotsGoToAnnouncedRobotsAndAreReclaimedWhenIdle) {
   NodeOptions o;
   o.max_robots = 2;
   o.reclaim_after_ms = 300;
   start(o);
   expect_answer(1, 1, 3, 1);
   expect_answer(2, 1, 3, 2);
+  announce(3, 3);
+  ASSERT_TRUE(eventually([&] { return morph_drops(Drop::kTooManyRobots) == 1; }));
   client_->observe(3, 1, 3, kF, amorph::testing::random_tokens(3, kF, 3));
-  ASSERT_TRUE(eventually([&] { return obs_drops(Drop::kTooManyRobots) == 1; }));
+  ASSERT_TRUE(eventually([&] { return obs_drops(Drop::kUnannounced) == 1; }));
   EXPECT_EQ(client_->count(3, 1), 0);
   // Robot 2 keeps talking, robot 1 goes quiet: robot 3 takes robot 1's slot once it is idle.
   std::this_thread::sleep_for(200ms);
   expect_answer(2, 2, 3, 4);
   std::this_thread::sleep_for(200ms);
+  announce(3, 3);
   expect_answer(3, 2, 3, 5);
+  // Robot 1 lost its slot: its observations are unannounced, its announcement finds no slot.
   client_->observe(1, 2, 3, kF, amorph::testing::random_tokens(3, kF, 6));
-  ASSERT_TRUE(eventually([&] { return obs_drops(Drop::kTooManyRobots) == 2; }));
+  announce(1, 3);
+  ASSERT_TRUE(eventually([&] { return morph_drops(Drop::kTooManyRobots) == 2; }));
+  EXPECT_EQ(obs_drops(Drop::kUnannounced), 2u);
   EXPECT_EQ(node_->live_robots(1'000'000'000), 2);
 }
 
-amorph_lcm::morphology_t announcement(int32_t robot, int n_limbs, int F = kF) {
-  amorph_lcm::morphology_t m{};
-  m.n_limbs = n_limbs;
-  m.robot_id = robot;
-  m.features_per_limb = F;
-  m.name = "chain_" + std::to_string(n_limbs);
-  for (int i = 0; i < n_limbs; ++i) {
-    m.limb_names.push_back("limb" + std::to_string(i));
-    m.parents.push_back(i - 1);
+// The attack of the hardening review: made-up robot ids flood observations before and while the
+// real robots start. They get no slot; announcements that never observe give theirs up.
+TEST_F(NodeMemq, SquattersCannotStarveAnnouncedRobots) {
+  NodeOptions o;
+  o.max_robots = 4;
+  o.reclaim_after_ms = 200;
+  start(o);
+  for (int32_t fake = 1000; fake < 1100; ++fake)
+    client_->observe(fake, 1, 3, kF, amorph::testing::random_tokens(3, kF, fake));
+  ASSERT_TRUE(eventually([&] { return obs_drops(Drop::kUnannounced) == 100; }));
+  for (int32_t robot = 0; robot < 4; ++robot) expect_answer(robot, 1, 3, 10 + robot);
+  // Announcements from squatters while every slot serves a robot: refused, nobody evicted.
+  for (int32_t fake = 2000; fake < 2010; ++fake) client_->announce(fake, 3, kF);
+  ASSERT_TRUE(eventually([&] { return morph_drops(Drop::kTooManyRobots) == 10; }));
+  for (int32_t robot = 0; robot < 4; ++robot) expect_answer(robot, 2, 3, 20 + robot);
+  // A squatter that announces into a slot but never observes gives it up to a real robot once
+  // it has been idle for reclaim_after_ms (announcing again does not keep it).
+  std::this_thread::sleep_for(300ms);
+  for (int32_t robot = 0; robot < 3; ++robot) expect_answer(robot, 3, 3, 30 + robot);
+  client_->announce(3000, 3, kF);  // takes robot 3's slot: robot 3 was idle for 300 ms
+  ASSERT_TRUE(eventually([&] { return node_->stats().announcements == 4 + 1; }));
+  for (int i = 0; i < 3; ++i) {
+    std::this_thread::sleep_for(100ms);
+    client_->announce(3000, 3, kF);
+    for (int32_t robot = 0; robot < 3; ++robot) expect_answer(robot, 4 + i, 3, 40 + robot);
   }
-  m.morphology_hash = morphology_hash(m.limb_names, m.parents, F);
-  return m;
+  announce(4, 3);
+  expect_answer(4, 1, 3, 50);
+  EXPECT_EQ(client_->count(3000, 1), 0);
+}
+
+// A robot that restarts announces a new incarnation and is served at once (before this, its
+// lower sequence numbers were "stale" until the node restarted); the incarnation it left is not
+// taken back (a replayed announcement), and its old observations are unannounced.
+TEST_F(NodeMemq, ARestartedRobotIsServedAtOnceAndItsOldRunIsRefused) {
+  start();
+  const int64_t first_run = 111, second_run = 222;
+  announce(7, 5, first_run);
+  for (int64_t seq = 1'000'000; seq < 1'000'005; ++seq) expect_answer(7, seq, 5, 1);
+  const auto old_body = chain_announcement(7, 5, kF, first_run);
+  announce(7, 5, second_run);
+  expect_answer(7, 0, 5, 2);
+  expect_answer(7, 1, 5, 3);
+  EXPECT_EQ(node_->stats().restarts, 1u);
+  client_->publish_raw(kMorphologyChannel, client_->encode(old_body));
+  client_->publish_raw(kObservationChannel,
+                       client_->encode(observation_of(old_body, 2'000'000,
+                                                      amorph::testing::random_tokens(5, kF, 4))));
+  ASSERT_TRUE(eventually([&] { return obs_drops(Drop::kUnannounced) == 1; }));
+  EXPECT_EQ(morph_drops(Drop::kReplayed), 1u);
+  EXPECT_EQ(client_->count(7, 2'000'000), 0);
+  expect_answer(7, 2, 5, 5);
+  // The same incarnation cannot change its body.
+  client_->publish_raw(kMorphologyChannel,
+                       client_->encode(chain_announcement(7, 6, kF, second_run)));
+  ASSERT_TRUE(eventually([&] { return morph_drops(Drop::kMorphologyMismatch) == 1; }));
+  expect_answer(7, 3, 5, 6);
+}
+
+// A sender whose counter goes backwards without a new incarnation: stale for kResyncAfterNs,
+// then served again from its new numbers.
+TEST_F(NodeMemq, ASequenceThatWentBackwardsIsResyncedAfterASecond) {
+  start();
+  expect_answer(3, 5000, 4, 1);
+  const auto t0 = std::chrono::steady_clock::now();
+  int64_t seq = 10;
+  while (std::chrono::steady_clock::now() - t0 <
+         std::chrono::nanoseconds(kResyncAfterNs) - 300ms) {
+    client_->observe(3, seq++, 4, kF, amorph::testing::random_tokens(4, kF, 2));
+    std::this_thread::sleep_for(20ms);
+  }
+  ASSERT_TRUE(
+      eventually([&] { return obs_drops(Drop::kStale) == static_cast<uint64_t>(seq - 10); }));
+  EXPECT_EQ(node_->stats().observations, 1u);
+  std::this_thread::sleep_for(500ms);
+  expect_answer(3, seq, 4, 3);
+  expect_answer(3, seq + 1, 4, 4);
+  EXPECT_EQ(node_->stats().resyncs, 1u);
+}
+
+TEST_F(NodeMemq, WithAKeyOnlySignedMessagesAreTakenAndEveryActionIsSigned) {
+  uint8_t bytes[kKeyBytes], other[kKeyBytes];
+  for (size_t i = 0; i < kKeyBytes; ++i) {
+    bytes[i] = static_cast<uint8_t>(i * 7 + 1);
+    other[i] = static_cast<uint8_t>(i * 7 + 2);
+  }
+  NodeOptions o;
+  o.auth_key = MessageKey::from_bytes(bytes).key;
+  ASSERT_TRUE(o.auth_key);
+  start(o);  // the client signs with the same key and verifies every action (decode_action)
+  expect_answer(1, 1, 6, 1);
+  const auto body = chain_announcement(2, 6, kF, 3);
+  const auto tokens = amorph::testing::random_tokens(6, kF, 2);
+  // Unsigned, signed under another key, signed and then altered: all bad_mac, nothing taken.
+  const auto wrong_key = MessageKey::from_bytes(other).key;
+  client_->publish_raw(kMorphologyChannel, amorph::testing::encode_message(body));
+  client_->publish_raw(kMorphologyChannel, amorph::testing::encode_message(body, wrong_key.get()));
+  auto altered = client_->encode(body);
+  altered[30] ^= 1;
+  client_->publish_raw(kMorphologyChannel, altered);
+  const auto obs = observation_of(chain_announcement(1, 6, kF, 1 + 1), 2, tokens);
+  client_->publish_raw(kObservationChannel, amorph::testing::encode_message(obs));
+  client_->publish_raw(kObservationChannel, amorph::testing::encode_message(obs, wrong_key.get()));
+  auto altered_obs = client_->encode(obs);
+  altered_obs[100] ^= 0x40;  // a token's bits
+  client_->publish_raw(kObservationChannel, altered_obs);
+  ASSERT_TRUE(eventually([&] { return obs_drops(Drop::kBadMac) == 3; }));
+  EXPECT_EQ(morph_drops(Drop::kBadMac), 3u);
+  EXPECT_EQ(node_->stats().announcements, 1u);
+  EXPECT_EQ(client_->count(1, 2), 0);
+  // A replay of a signed observation the node took: stale, not answered again.
+  client_->publish_raw(kObservationChannel, client_->encode(obs));
+  ASSERT_TRUE(client_->wait_for(1, 2).has_value());
+  client_->publish_raw(kObservationChannel, client_->encode(obs));
+  ASSERT_TRUE(eventually([&] { return obs_drops(Drop::kStale) == 1; }));
+  EXPECT_EQ(client_->count(1, 2), 1);
+  expect_answer(1, 3, 6, 4);
+}
+
+// Another node's actions on the action channel are counted with its id; our own are not.
+TEST_F(NodeMemq, AnotherNodesActionsAreReported) {
+  start();
+  expect_answer(1, 1, 4, 1);
+  EXPECT_EQ(node_->stats().other_node_actions, 0u) << "the node heard its own action as another's";
+  amorph_lcm::action_t a{};
+  a.n_limbs = 4;
+  a.robot_id = 1;
+  a.incarnation = 2;
+  a.sequence = 1;
+  a.node_id = node_->node_id() ^ 0x5a5a;
+  a.batch_robots = 1;
+  a.actions.assign(4, 0.25f);
+  for (int i = 0; i < 3; ++i) client_->publish_raw(kActionChannel, client_->encode(a));
+  ASSERT_TRUE(eventually([&] { return node_->stats().other_node_actions == 3; }));
+  EXPECT_EQ(node_->stats().other_node_id, node_->node_id() ^ 0x5a5a);
+  EXPECT_FALSE(node_->stats().other_node_authenticated);
 }
 
 TEST_F(NodeMemq, AnnouncementsAreCheckedAndHoldObservationsToTheirBody) {
   start();
-  const auto m = announcement(4, 5);
-  client_->publish_raw(kMorphologyChannel, RobotClient::encode(m));
+  announce(4, 5);
   ASSERT_TRUE(eventually([&] { return node_->stats().announcements == 1; }));
   // An observation carrying the announced hash with another limb count.
-  client_->observe(4, 1, 6, kF, amorph::testing::random_tokens(6, kF, 1), m.morphology_hash);
+  client_->observe(4, 1, 6, kF, amorph::testing::random_tokens(6, kF, 1));
   ASSERT_TRUE(eventually([&] { return obs_drops(Drop::kMorphologyMismatch) == 1; }));
   // The announced body is served.
   auto tokens = amorph::testing::random_tokens(5, kF, 2);
-  client_->observe(4, 2, 5, kF, tokens, m.morphology_hash);
+  client_->observe(4, 2, 5, kF, tokens);
   ASSERT_TRUE(client_->wait_for(4, 2).has_value());
 
-  auto bad = announcement(4, 5);
+  auto bad = chain_announcement(4, 5, kF, 5);
   bad.morphology_hash ^= 1;
-  client_->publish_raw(kMorphologyChannel, RobotClient::encode(bad));
-  client_->publish_raw(kMorphologyChannel, RobotClient::encode(announcement(8, 33)));
-  client_->publish_raw(kMorphologyChannel, RobotClient::encode(announcement(9, 5, 21)));
+  auto no_incarnation = chain_announcement(10, 5, kF, 0);
+  client_->publish_raw(kMorphologyChannel, client_->encode(bad));
+  client_->publish_raw(kMorphologyChannel, client_->encode(no_incarnation));
+  client_->publish_raw(kMorphologyChannel, client_->encode(chain_announcement(8, 33, kF, 9)));
+  client_->publish_raw(kMorphologyChannel, client_->encode(chain_announcement(9, 5, 21, 10)));
   client_->publish_raw(kMorphologyChannel, {0, 1, 2, 3, 4, 5, 6, 7, 8, 9});
   ASSERT_TRUE(eventually([&] { return morph_drops(Drop::kWrongType) == 1; }));
-  EXPECT_EQ(morph_drops(Drop::kBadMorphology), 1u);
+  EXPECT_EQ(morph_drops(Drop::kBadMorphology), 2u);
   EXPECT_EQ(morph_drops(Drop::kTooManyLimbs), 1u);
   EXPECT_EQ(morph_drops(Drop::kWrongFeatures), 1u);
   EXPECT_EQ(node_->stats().announcements, 1u);
@@ -328,14 +493,10 @@ TEST(InferenceStep, OneCallAnswersEveryWaitingRobot) {
   std::vector<std::vector<float>> tokens;
   for (size_t r = 0; r < limbs.size(); ++r) {
     tokens.push_back(amorph::testing::random_tokens(limbs[r], kF, 50 + r, 2.0f));
-    amorph_lcm::observation_t m{};
-    m.n_limbs = limbs[r];
-    m.features_per_limb = kF;
-    m.n_tokens = limbs[r] * kF;
-    m.tokens = tokens.back();
-    m.robot_id = 100 + static_cast<int>(r);
-    m.sequence = 5;
-    auto b = RobotClient::encode(m);
+    const auto body = chain_announcement(100 + static_cast<int>(r), limbs[r], kF, 9);
+    auto a = amorph::testing::encode_message(body);
+    ASSERT_EQ(receiver.on_morphology(a.data(), a.size(), 1), Drop::kNone);
+    auto b = amorph::testing::encode_message(observation_of(body, 5, tokens.back()));
     ASSERT_EQ(receiver.on_observation(b.data(), b.size(), 1), Drop::kNone);
   }
   ASSERT_EQ(inf.step->step(), static_cast<int>(limbs.size()));
@@ -350,6 +511,7 @@ TEST(InferenceStep, OneCallAnswersEveryWaitingRobot) {
     ASSERT_LT(r, static_cast<int>(limbs.size()));
     seen[r] = true;
     EXPECT_EQ(a.sequence, 5);
+    EXPECT_EQ(a.incarnation, 9);
     EXPECT_EQ(a.batch_robots, static_cast<int>(limbs.size()));
     EXPECT_GT(a.compute_us, 0.0f);
     auto want = direct_act(policy, tokens[r], limbs[r]);
@@ -378,14 +540,11 @@ TEST(InferenceStep, ARobotThePolicyRefusesDoesNotSinkTheBatch) {
         << "the test needs tokens that make this policy overflow";
   }
   for (int r = 0; r < 3; ++r) {
-    amorph_lcm::observation_t m{};
-    m.n_limbs = 3;
-    m.features_per_limb = kF;
-    m.n_tokens = 3 * kF;
-    m.tokens = r == 1 ? huge : amorph::testing::random_tokens(3, kF, r);
-    m.robot_id = r;
-    m.sequence = 1;
-    auto b = RobotClient::encode(m);
+    const auto body = chain_announcement(r, 3, kF, 9);
+    auto a = amorph::testing::encode_message(body);
+    ASSERT_EQ(receiver.on_morphology(a.data(), a.size(), 1), Drop::kNone);
+    auto b = amorph::testing::encode_message(
+        observation_of(body, 1, r == 1 ? huge : amorph::testing::random_tokens(3, kF, r)));
     ASSERT_EQ(receiver.on_observation(b.data(), b.size(), 1), Drop::kNone);
   }
   const int n = inf.step->step();

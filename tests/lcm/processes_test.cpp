@@ -1,8 +1,10 @@
 // `amorph serve` and `amorph sim` as separate processes on udpm inside a network namespace this
 // test makes (netns.h). serve, driven by a test robot that publishes observations made from
 // random tokens: answers equal Session::act on the same tokens, faults are dropped and counted,
-// SIGTERM stops it cleanly with final stats. sim against serve with several bodies (--json), and
-// serve killed (SIGKILL) and restarted mid-run while sim keeps stepping.
+// SIGTERM stops it cleanly with final stats. sim against serve with several bodies (--json),
+// serve killed (SIGKILL) and restarted mid-run while sim keeps stepping, two nodes on one network
+// (reported by the sim and by both nodes), authenticated control with `amorph keygen` keys, and
+// examples/lcm_round_trip as a robot's controller would run it.
 #include <gtest/gtest.h>
 
 #include <filesystem>
@@ -67,10 +69,12 @@ class Processes : public ::testing::Test {
     ASSERT_TRUE(p.start(argv, dir_ + "/sim.out", dir_ + "/sim.err"));
   }
 
-  // Publishes until the node answers (it needs a moment to start); returns the next sequence.
+  // Announces and publishes until the node answers (it needs a moment to start); returns the
+  // next sequence.
   int64_t wait_until_serving(RobotClient& client, int32_t robot) {
     auto tokens = testing::random_tokens(3, kF, 1);
     for (int64_t seq = 1; seq < 200; ++seq) {
+      client.announce(robot, 3, kF);
       client.observe(robot, seq, 3, kF, tokens);
       if (client.wait_for(robot, seq, 50ms)) return seq + 1;
     }
@@ -100,6 +104,7 @@ TEST_F(Processes, AnswersMixedRobotsLikeSessionActAndStopsCleanly) {
   ASSERT_GT(seq, 0);
 
   const std::vector<int> limbs = {4, 7, 9, 13, 1, 20};
+  for (size_t r = 0; r < limbs.size(); ++r) client.announce(static_cast<int32_t>(r), limbs[r], kF);
   for (int step = 0; step < 40; ++step, ++seq) {
     std::vector<std::vector<float>> tokens;
     for (size_t r = 0; r < limbs.size(); ++r) {
@@ -125,8 +130,8 @@ TEST_F(Processes, AnswersMixedRobotsLikeSessionActAndStopsCleanly) {
   client.observe(0, seq++, 4, kF, nan_tokens);
   client.observe(0, seq++, 40, kF, testing::random_tokens(40, kF, 4));
   client.observe(0, 1, 4, kF, testing::random_tokens(4, kF, 5));  // stale
-  auto tokens = testing::random_tokens(7, kF, 6);
-  client.observe(0, seq, 7, kF, tokens);
+  auto tokens = testing::random_tokens(4, kF, 6);
+  client.observe(0, seq, 4, kF, tokens);
   auto a = client.wait_for(0, seq, 2000ms);
   ASSERT_TRUE(a.has_value()) << "the node stopped answering after the faults";
   EXPECT_EQ(client.count(0, seq - 1), 0);
@@ -143,6 +148,21 @@ TEST_F(Processes, AnswersMixedRobotsLikeSessionActAndStopsCleanly) {
   EXPECT_NE(err.find("wrong_type"), std::string::npos) << err;
   EXPECT_NE(err.find("calls/s"), std::string::npos) << err;
 }
+
+#ifdef AMORPH_EXAMPLE_ROUND_TRIP
+TEST_F(Processes, TheRoundTripExampleIsAnswered) {
+  ChildProcess serve;
+  start_serve(serve);
+  wait_until_started(serve);
+  ChildProcess example;
+  ASSERT_TRUE(example.start({AMORPH_EXAMPLE_ROUND_TRIP}, dir_ + "/ex.out", dir_ + "/ex.err"));
+  ASSERT_EQ(example.wait(10000ms), 0) << example.err();
+  EXPECT_NE(example.out().find("answered in"), std::string::npos) << example.out();
+  EXPECT_NE(example.out().find("limb 6:"), std::string::npos) << example.out();
+  serve.signal(SIGTERM);
+  EXPECT_EQ(serve.wait(3000ms), 0);
+}
+#endif
 
 TEST_F(Processes, RefusesABadPolicyFileAndAnUnusableUrl) {
   {
@@ -301,6 +321,90 @@ TEST_F(Processes, ServeKilledAndRestartedWhileSimKeepsStepping) {
   const std::string err = again.err();
   ASSERT_TRUE(std::regex_search(err, m, std::regex("final: .*answered ([0-9]+)"))) << err;
   EXPECT_GE(std::stoi(m[1]), 3 * 120) << err;
+}
+
+TEST_F(Processes, TwoNodesOnOneNetworkAreReportedByTheSimAndByBothNodes) {
+  ChildProcess first, second;
+  start_serve(first);
+  wait_until_started(first);
+  std::vector<std::string> argv = {kAmorph, "serve", "--policy", dir_ + "/actor.amorph",
+                                   "--lcm-url", testing::kNamespacedUdpm, "--stats-seconds", "0.5"};
+  ASSERT_TRUE(second.start(argv, dir_ + "/serve2.out", dir_ + "/serve2.err"));
+  wait_until_started(second);
+  ChildProcess sim;
+  start_sim(sim, {"--envs", "walker_7_main,hopper_3", "--rate", "100", "--seconds", "1",
+                  "--lockstep", "--policy-timeout-ms", "2000"});
+  EXPECT_EQ(sim.wait(30000ms), 1) << sim.err();
+  EXPECT_NE(sim.err().find("WARNING: robot 0 (walker_7_main) is answered by two policy nodes"),
+            std::string::npos)
+      << sim.err();
+  EXPECT_NE(sim.err().find("2 of 2 robots were answered by two policy nodes"), std::string::npos)
+      << sim.err();
+  // Each robot still followed one node: every step answered once, the other node's refused.
+  const auto robots = parse_sim_json(sim.out());
+  ASSERT_EQ(robots.size(), 2u) << sim.out();
+  for (const SimRobot& r : robots) EXPECT_EQ(r.answered, 100) << r.env;
+  EXPECT_NE(sim.out().find("\"other_node\":"), std::string::npos) << sim.out();
+  for (ChildProcess* node : {&first, &second}) {
+    node->signal(SIGTERM);
+    EXPECT_EQ(node->wait(3000ms), 0);
+    EXPECT_NE(node->err().find("WARNING: another policy node"), std::string::npos) << node->err();
+  }
+}
+
+TEST_F(Processes, AuthenticatedControlTakesOnlyMessagesUnderTheSharedKey) {
+  const std::string key = dir_ + "/key", other = dir_ + "/other";
+  for (const std::string& k : {key, other}) {
+    ChildProcess keygen;
+    ASSERT_TRUE(keygen.start({kAmorph, "keygen", k}, dir_ + "/kg.out", dir_ + "/kg.err"));
+    ASSERT_EQ(keygen.wait(5000ms), 0) << keygen.err();
+  }
+  {
+    ChildProcess keygen;  // never over an existing key
+    ASSERT_TRUE(keygen.start({kAmorph, "keygen", key}, dir_ + "/kg.out", dir_ + "/kg.err"));
+    EXPECT_EQ(keygen.wait(5000ms), 1);
+    EXPECT_NE(keygen.err().find("never overwritten"), std::string::npos) << keygen.err();
+  }
+  {
+    const std::string open_key = dir_ + "/open_key";
+    std::filesystem::copy_file(key, open_key);
+    std::filesystem::permissions(open_key, std::filesystem::perms::others_read,
+                                 std::filesystem::perm_options::add);
+    ChildProcess refused;
+    start_serve(refused, {"--auth-key", open_key});
+    EXPECT_EQ(refused.wait(5000ms), 1);
+    EXPECT_NE(refused.err().find("chmod 600"), std::string::npos) << refused.err();
+  }
+  ChildProcess serve;
+  start_serve(serve, {"--auth-key", key});
+  wait_until_started(serve);
+  EXPECT_NE(serve.err().find("authenticated"), std::string::npos) << serve.err();
+  {
+    ChildProcess sim;
+    start_sim(sim, {"--envs", "walker_7_main,hopper_3", "--rate", "100", "--seconds", "1",
+                    "--lockstep", "--policy-timeout-ms", "2000", "--auth-key", key});
+    ASSERT_EQ(sim.wait(30000ms), 0) << sim.err();
+    for (const SimRobot& r : parse_sim_json(sim.out())) EXPECT_EQ(r.answered, 100) << r.env;
+  }
+  // A robot without the key, or with another key, is not served; the node counts why.
+  for (const std::vector<std::string>& auth :
+       {std::vector<std::string>{}, std::vector<std::string>{"--auth-key", other}}) {
+    ChildProcess sim;
+    std::vector<std::string> args = {"--envs", "hopper_3", "--rate", "100", "--seconds", "0.3"};
+    args.insert(args.end(), auth.begin(), auth.end());
+    start_sim(sim, args);
+    EXPECT_EQ(sim.wait(30000ms), 1) << sim.err();
+    EXPECT_NE(sim.err().find("1 of 1 robots got no answer at all"), std::string::npos)
+        << sim.err();
+  }
+  serve.signal(SIGTERM);
+  ASSERT_EQ(serve.wait(3000ms), 0);
+  std::smatch m;
+  const std::string err = serve.err();
+  ASSERT_TRUE(std::regex_search(err, m, std::regex("final: .*drops \\(obs\\): [^|]*bad_mac ([0-9]+)")))
+      << err;
+  EXPECT_GE(std::stoi(m[1]), 2 * 25) << "both keyless and wrong-key robots' observations";
+  EXPECT_EQ(err.find("WARNING"), std::string::npos) << err;
 }
 
 TEST_F(Processes, SimWithNoNodeAnsweringSaysSoAndFails) {

@@ -1,7 +1,8 @@
-// A test robot for the policy node: publishes observation_t made from given tokens and collects
-// every action_t that comes back, keyed by (robot id, sequence). Over memq:// it shares the
-// node's LCM instance (the node's receive thread then runs its handler); over udpm it runs its
-// own handle thread.
+// A test robot (or several) for the policy node: announces chain bodies, publishes observation_t
+// made from given tokens and collects every action_t that comes back, keyed by (robot id,
+// sequence). Over memq:// it shares the node's LCM instance (the node's receive thread then runs
+// its handler); over udpm it runs its own handle thread. With a key it signs what it sends and
+// takes only actions whose MAC verifies.
 #pragma once
 
 #include <gtest/gtest.h>
@@ -26,7 +27,8 @@ namespace amorph::testing {
 class RobotClient {
  public:
   // own_thread: run a handle() loop here (udpm); false when the node's thread handles (memq).
-  RobotClient(lcm::LCM* lcm, bool own_thread) : lcm_(lcm) {
+  RobotClient(lcm::LCM* lcm, bool own_thread, const node::MessageKey* key = nullptr)
+      : lcm_(lcm), key_(key) {
     sub_ = lcm_->subscribe(node::kActionChannel, &RobotClient::on_action, this);
     if (own_thread)
       thread_ = std::thread([this] {
@@ -39,26 +41,32 @@ class RobotClient {
     lcm_->unsubscribe(sub_);
   }
 
-  // Publishes one observation: tokens (n_limbs x F).
+  // Announces robot `robot` as a chain of n_limbs limbs under `incarnation` (the robot's first:
+  // 1 + its id; pass another to restart it). Later observe() calls for it use this body.
+  void announce(int32_t robot, int n_limbs, int F, int64_t incarnation = 0) {
+    if (incarnation == 0) incarnation = 1 + robot;
+    bodies_[robot] = testing::chain_announcement(robot, n_limbs, F, incarnation);
+    publish_raw(node::kMorphologyChannel, encode(bodies_[robot]));
+  }
+  // Publishes one observation: tokens (n_limbs x F), with the incarnation and body hash of the
+  // robot's announcement (none: incarnation 1 + id, the chain's hash).
   void observe(int32_t robot, int64_t sequence, int n_limbs, int F,
-               const std::vector<float>& tokens, int64_t morphology_hash = 0) {
-    amorph_lcm::observation_t m{};
-    m.n_limbs = n_limbs;
+               const std::vector<float>& tokens) {
+    auto it = bodies_.find(robot);
+    const amorph_lcm::morphology_t body =
+        it != bodies_.end() ? it->second : testing::chain_announcement(robot, n_limbs, F, 1 + robot);
+    amorph_lcm::observation_t m = testing::observation_of(body, sequence, tokens);
+    m.n_limbs = n_limbs;  // as given, so that a test can send a body that does not fit
     m.features_per_limb = F;
     m.n_tokens = n_limbs * F;
-    m.robot_id = robot;
-    m.sequence = sequence;
-    m.utime = 0;
-    m.morphology_hash = morphology_hash;
-    m.tokens = tokens;
     publish_raw(node::kObservationChannel, encode(m));
   }
   void publish_raw(const char* channel, const std::vector<uint8_t>& bytes) {
     ASSERT_EQ(lcm_->publish(channel, bytes.data(), static_cast<unsigned>(bytes.size())), 0);
   }
   template <typename M>
-  static std::vector<uint8_t> encode(const M& m) {
-    return amorph::testing::encode_message(m);
+  std::vector<uint8_t> encode(const M& m) const {
+    return amorph::testing::encode_message(m, key_);
   }
 
   // The action answering (robot, sequence), waiting up to `timeout`; nullopt if none came.
@@ -89,7 +97,7 @@ class RobotClient {
  private:
   void on_action(const lcm::ReceiveBuffer* rbuf, const std::string&) {
     amorph_lcm::action_t a{};
-    if (node::decode_action(rbuf->data, rbuf->data_size, node::kMaxAnnouncedLimbs, &a) !=
+    if (node::decode_action(rbuf->data, rbuf->data_size, node::kMaxAnnouncedLimbs, &a, key_) !=
         node::Drop::kNone) {
       ADD_FAILURE() << "the node sent an action that does not pass the checks";
       return;
@@ -104,6 +112,8 @@ class RobotClient {
   }
 
   lcm::LCM* lcm_;
+  const node::MessageKey* key_;
+  std::map<int32_t, amorph_lcm::morphology_t> bodies_;
   lcm::Subscription* sub_ = nullptr;
   std::thread thread_;
   std::atomic<bool> stop_{false};

@@ -29,7 +29,8 @@ bool SampleRing::pop(StepSample* s) noexcept {
 InferenceStep::~InferenceStep() = default;
 
 InferenceResult InferenceStep::create(std::shared_ptr<const Policy> policy,
-                                      ObservationBoard* board) {
+                                      ObservationBoard* board, int64_t node_id,
+                                      const MessageKey* key) {
   InferenceResult r;
   const NetworkConfig& c = policy->config();
   if (c.outputs_per_token != 1) {
@@ -49,6 +50,7 @@ InferenceResult InferenceStep::create(std::shared_ptr<const Policy> policy,
   }
   std::unique_ptr<InferenceStep> st(new InferenceStep());
   st->board_ = board;
+  st->key_ = key;
   st->session_ = std::move(s.session);
   st->features_ = c.features_per_token;
   const size_t robots = static_cast<size_t>(board->slots());
@@ -59,6 +61,7 @@ InferenceResult InferenceStep::create(std::shared_ptr<const Policy> policy,
   st->headers_.resize(robots);
   st->failed_.resize(robots);
   reserve_action(&st->message_, board->max_limbs());
+  st->message_.node_id = node_id;
   st->wire_stride_ = action_bytes(board->max_limbs());
   st->wire_.resize(robots * static_cast<size_t>(st->wire_stride_));
   st->encoded_.resize(robots);
@@ -116,12 +119,13 @@ int InferenceStep::step() noexcept {
     if (!failed_[r]) {
       message_.n_limbs = limbs_[r];
       message_.robot_id = headers_[r].robot_id;
+      message_.incarnation = headers_[r].incarnation;
       message_.sequence = headers_[r].sequence;
       message_.compute_us = act_us;
       message_.batch_robots = n;
       message_.actions.assign(actions_.data() + at, actions_.data() + at + nl);  // within capacity
       uint8_t* wire = wire_.data() + static_cast<size_t>(out) * wire_stride_;
-      const int size = message_.encode(wire, 0, wire_stride_);
+      const int size = encode_message(message_, wire, wire_stride_, key_);
       if (size > 0) {
         encoded_[out] = EncodedAction{wire, size, headers_[r].robot_id, headers_[r].sequence};
         ++out;

@@ -3,6 +3,9 @@
 // encoder.
 #include "amorph/node/messages.h"
 
+#include <sys/random.h>
+
+#include <cerrno>
 #include <cmath>
 #include <cstring>
 
@@ -18,8 +21,9 @@ constexpr int kHashBytes = 8;
 constexpr int kObsLimbsAt = 8, kObsFeaturesAt = 12, kObsTokensCountAt = 16;
 // action_t: n_limbs first.
 constexpr int kActLimbsAt = 8;
-// morphology_t: n_limbs, robot_id, features_per_limb, morphology_hash, then the strings.
-constexpr int kMorphLimbsAt = 8, kMorphStringsAt = 28;
+// morphology_t: n_limbs, robot_id, features_per_limb, incarnation, morphology_hash, then the
+// strings, the parents and the mac.
+constexpr int kMorphLimbsAt = 8, kMorphStringsAt = 36;
 
 // Reads a big-endian int32 (LCM's wire order) with LCM's own decoder; false if out of range.
 // (LCM's maxlen counts from the offset.)
@@ -65,6 +69,11 @@ bool walk_string(const uint8_t* data, size_t size, size_t* pos, int32_t* chars) 
   return true;
 }
 
+// With a key: the MAC over the bytes, checked once their count is known to be right.
+bool mac_ok(const void* data, size_t size, const MessageKey* key) {
+  return !key || key->verify(static_cast<const uint8_t*>(data), size);
+}
+
 }  // namespace
 
 const char* to_string(Drop drop) noexcept {
@@ -81,9 +90,14 @@ const char* to_string(Drop drop) noexcept {
     case Drop::kBadMorphology: return "bad_morphology";
     case Drop::kMorphologyMismatch: return "morphology_mismatch";
     case Drop::kTooManyRobots: return "too_many_robots";
+    case Drop::kBadMac: return "bad_mac";
+    case Drop::kUnannounced: return "unannounced";
+    case Drop::kReplayed: return "replayed";
+    case Drop::kSequenceJump: return "sequence_jump";
     case Drop::kStale: return "stale";
     case Drop::kDuplicate: return "duplicate";
     case Drop::kUnexpectedSequence: return "unexpected_sequence";
+    case Drop::kOtherNode: return "other_node";
     case Drop::kSuperseded: return "superseded";
     case Drop::kActFailed: return "act_failed";
     case Drop::kCount: break;
@@ -117,8 +131,22 @@ void reserve_action(action_t* msg, int max_limbs) {
   (void)action_t::getHash();
 }
 
+int64_t new_run_id() {
+  int64_t id = 0;
+  while (id == 0) {
+    if (getrandom(&id, sizeof id, 0) != static_cast<ssize_t>(sizeof id) && errno != EINTR) {
+      // No getrandom (very old kernel): the clock and the address of a local, still unlikely
+      // to repeat between two runs.
+      timespec t{};
+      clock_gettime(CLOCK_REALTIME, &t);
+      id = (static_cast<int64_t>(t.tv_sec) << 30) ^ t.tv_nsec ^ reinterpret_cast<intptr_t>(&t);
+    }
+  }
+  return id;
+}
+
 Drop decode_observation(const void* data, size_t size, const ObservationLimits& limits,
-                        observation_t* out) noexcept {
+                        observation_t* out, const MessageKey* key) noexcept {
   if (Drop d = check_header(data, size, kObsTokensCountAt + 4, observation_t::getHash());
       d != Drop::kNone)
     return d;
@@ -132,6 +160,7 @@ Drop decode_observation(const void* data, size_t size, const ObservationLimits& 
   if (static_cast<int64_t>(n_tokens) != static_cast<int64_t>(n_limbs) * features)
     return Drop::kSizeMismatch;
   if (size != static_cast<size_t>(observation_bytes(n_tokens))) return Drop::kSizeMismatch;
+  if (!mac_ok(data, size, key)) return Drop::kBadMac;
   try {  // cannot throw after the checks above; kept so that no input can escape as an exception
     if (out->decode(data, 0, static_cast<int>(size)) != static_cast<int>(size))
       return Drop::kDecodeFailed;
@@ -142,7 +171,8 @@ Drop decode_observation(const void* data, size_t size, const ObservationLimits& 
   return Drop::kNone;
 }
 
-Drop decode_action(const void* data, size_t size, int max_limbs, action_t* out) noexcept {
+Drop decode_action(const void* data, size_t size, int max_limbs, action_t* out,
+                   const MessageKey* key) noexcept {
   if (Drop d = check_header(data, size, kActLimbsAt + 4, action_t::getHash()); d != Drop::kNone)
     return d;
   int32_t n_limbs = 0;
@@ -150,6 +180,7 @@ Drop decode_action(const void* data, size_t size, int max_limbs, action_t* out) 
   if (n_limbs < 1) return Drop::kNoLimbs;
   if (n_limbs > max_limbs) return Drop::kTooManyLimbs;
   if (size != static_cast<size_t>(action_bytes(n_limbs))) return Drop::kSizeMismatch;
+  if (!mac_ok(data, size, key)) return Drop::kBadMac;
   try {
     if (out->decode(data, 0, static_cast<int>(size)) != static_cast<int>(size))
       return Drop::kDecodeFailed;
@@ -161,7 +192,8 @@ Drop decode_action(const void* data, size_t size, int max_limbs, action_t* out) 
   return Drop::kNone;
 }
 
-Drop decode_morphology(const void* data, size_t size, morphology_t* out) noexcept {
+Drop decode_morphology(const void* data, size_t size, morphology_t* out,
+                       const MessageKey* key) noexcept {
   if (Drop d = check_header(data, size, kMorphStringsAt, morphology_t::getHash());
       d != Drop::kNone)
     return d;
@@ -180,14 +212,15 @@ Drop decode_morphology(const void* data, size_t size, morphology_t* out) noexcep
     if (!walk_string(bytes, size, &pos, &chars)) return Drop::kSizeMismatch;
     names_ok = names_ok && chars >= 1 && chars <= kMaxNameBytes;
   }
-  if (size - pos != 4 * static_cast<size_t>(n_limbs)) return Drop::kSizeMismatch;
+  if (size - pos != 4 * static_cast<size_t>(n_limbs) + kMacBytes) return Drop::kSizeMismatch;
+  if (!mac_ok(data, size, key)) return Drop::kBadMac;
   try {
     if (out->decode(data, 0, static_cast<int>(size)) != static_cast<int>(size))
       return Drop::kDecodeFailed;
   } catch (...) {
     return Drop::kDecodeFailed;
   }
-  if (!names_ok || out->features_per_limb < 1) return Drop::kBadMorphology;
+  if (!names_ok || out->features_per_limb < 1 || out->incarnation == 0) return Drop::kBadMorphology;
   for (const std::string& s : out->limb_names)
     if (std::memchr(s.data(), 0, s.size())) return Drop::kBadMorphology;
   if (out->parents[0] != -1) return Drop::kBadMorphology;

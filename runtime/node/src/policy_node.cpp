@@ -59,8 +59,10 @@ NodeResult PolicyNode::create(std::shared_ptr<const Policy> policy, const NodeOp
   }
   std::unique_ptr<PolicyNode> node(new PolicyNode());
   node->options_ = options;
+  node->node_id_ = new_run_id();
+  const MessageKey* key = options.auth_key.get();
   node->board_ = std::make_unique<ObservationBoard>(options.max_robots, options.max_limbs, F);
-  InferenceResult inf = InferenceStep::create(policy, node->board_.get());
+  InferenceResult inf = InferenceStep::create(policy, node->board_.get(), node->node_id_, key);
   if (!inf.ok()) {
     r.error = inf.error;
     return r;
@@ -68,7 +70,8 @@ NodeResult PolicyNode::create(std::shared_ptr<const Policy> policy, const NodeOp
   node->inference_ = std::move(inf.step);
   node->receiver_ = std::make_unique<ObservationReceiver>(
       node->board_.get(), ObservationLimits{F, options.max_limbs},
-      options.reclaim_after_ms * 1'000'000);
+      options.reclaim_after_ms * 1'000'000, key);
+  reserve_action(&node->heard_action_, kMaxAnnouncedLimbs);
   if (borrowed_lcm) {
     node->lcm_ = borrowed_lcm;
   } else {
@@ -84,7 +87,8 @@ NodeResult PolicyNode::create(std::shared_ptr<const Policy> policy, const NodeOp
                                          node.get());
   node->morph_sub_ = node->lcm_->subscribe(kMorphologyChannel, &PolicyNode::on_morphology,
                                            node.get());
-  if (!node->obs_sub_ || !node->morph_sub_) {
+  node->action_sub_ = node->lcm_->subscribe(kActionChannel, &PolicyNode::on_action, node.get());
+  if (!node->obs_sub_ || !node->morph_sub_ || !node->action_sub_) {
     r.error = "LCM subscribe failed";
     return r;
   }
@@ -112,6 +116,7 @@ PolicyNode::~PolicyNode() {
     // A borrowed LCM lives on: it must not call back into this node.
     if (obs_sub_) lcm_->unsubscribe(obs_sub_);
     if (morph_sub_) lcm_->unsubscribe(morph_sub_);
+    if (action_sub_) lcm_->unsubscribe(action_sub_);
   }
 }
 
@@ -145,6 +150,23 @@ void PolicyNode::on_morphology(const lcm::ReceiveBuffer* rbuf, const std::string
   receiver_->on_morphology(rbuf->data, rbuf->data_size, monotonic_ns());
 }
 
+void PolicyNode::on_action(const lcm::ReceiveBuffer* rbuf, const std::string&) {
+  // Our own actions come back too (multicast loopback): only another node id is news. The MAC is
+  // checked separately so that a second node is reported whether or not it holds our key.
+  const Drop d = decode_action(rbuf->data, rbuf->data_size, kMaxAnnouncedLimbs, &heard_action_);
+  if (d != Drop::kNone) {
+    action_drops_.add(d);
+    return;
+  }
+  if (heard_action_.node_id == node_id_) return;
+  const MessageKey* key = options_.auth_key.get();
+  other_node_authenticated_.store(
+      key && key->verify(static_cast<const uint8_t*>(rbuf->data), rbuf->data_size),
+      std::memory_order_relaxed);
+  other_node_id_.store(heard_action_.node_id, std::memory_order_relaxed);
+  other_node_actions_.fetch_add(1, std::memory_order_relaxed);
+}
+
 NodeStats PolicyNode::stats() const {
   NodeStats s;
   s.observations = receiver_->observations_accepted();
@@ -152,10 +174,16 @@ NodeStats PolicyNode::stats() const {
   s.calls = inference_->calls();
   s.answered = inference_->answered();
   s.publish_failures = publish_failures_.load(std::memory_order_relaxed);
+  s.restarts = receiver_->restarts();
+  s.resyncs = receiver_->resyncs();
+  s.other_node_actions = other_node_actions_.load(std::memory_order_relaxed);
+  s.other_node_id = other_node_id_.load(std::memory_order_relaxed);
+  s.other_node_authenticated = other_node_authenticated_.load(std::memory_order_relaxed);
   for (int i = 0; i < kDropReasons; ++i) {
     const Drop d = static_cast<Drop>(i);
     s.observation_drops[i] = receiver_->observation_drops().get(d) + inference_->drops().get(d);
     s.morphology_drops[i] = receiver_->morphology_drops().get(d);
+    s.action_drops[i] = action_drops_.get(d);
   }
   return s;
 }

@@ -3,8 +3,10 @@
 #include <poll.h>
 #include <time.h>
 
+#include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstdio>
 
 #include <lcm/lcm-cpp.hpp>
 
@@ -34,6 +36,9 @@ struct SimBridge::Robot {
   std::array<Sent, kRing> sent;
   int64_t current_step = -1;              // the step whose answer is awaited
   bool current_answered = false;          // ... and has arrived (and will be applied)
+  int64_t node_id = 0;                    // the node this robot takes answers from (0: none yet)
+  int64_t node_answered_ns = 0;           // when that node last answered
+  std::vector<int64_t> warned_nodes;      // other nodes already reported for this robot
   RobotReport report;
 };
 
@@ -59,6 +64,8 @@ BridgeResult SimBridge::create(const BridgeOptions& options, lcm::LCM* borrowed_
   }
   std::unique_ptr<SimBridge> b(new SimBridge());
   b->options_ = options;
+  b->incarnation_ = node::new_run_id();
+  const node::MessageKey* key = options.auth_key.get();
   for (size_t i = 0; i < options.envs.size(); ++i) {
     std::string error;
     std::optional<Morphology> m = resolve_morphology(options.envs[i], &error);
@@ -86,6 +93,7 @@ BridgeResult SimBridge::create(const BridgeOptions& options, lcm::LCM* borrowed_
     o.features_per_limb = robot->features;
     o.n_tokens = robot->limbs * robot->features;
     o.robot_id = robot->id;
+    o.incarnation = b->incarnation_;
     o.morphology_hash = robot->morphology_hash;
     o.tokens.assign(static_cast<size_t>(o.n_tokens), 0.0f);
     robot->observation_bytes = node::observation_bytes(o.n_tokens);
@@ -94,12 +102,14 @@ BridgeResult SimBridge::create(const BridgeOptions& options, lcm::LCM* borrowed_
     a.n_limbs = robot->limbs;
     a.robot_id = robot->id;
     a.features_per_limb = robot->features;
+    a.incarnation = b->incarnation_;
     a.morphology_hash = robot->morphology_hash;
     a.name = env.morphology().name.substr(0, node::kMaxNameBytes);
     a.limb_names = env.limb_names();
     a.parents = env.parents();
     robot->announcement_wire.resize(static_cast<size_t>(a.getEncodedSize()));
-    a.encode(robot->announcement_wire.data(), 0, static_cast<int>(robot->announcement_wire.size()));
+    node::encode_message(a, robot->announcement_wire.data(),
+                         static_cast<int>(robot->announcement_wire.size()), key);
     robot->report.env = options.envs[i];
     robot->report.robot_id = robot->id;
     robot->report.limbs = robot->limbs;
@@ -119,16 +129,15 @@ BridgeResult SimBridge::create(const BridgeOptions& options, lcm::LCM* borrowed_
     return r;
   }
   b->sub_ = b->lcm_->subscribe(node::kActionChannel, &SimBridge::on_action, b.get());
-  timespec wall;
-  clock_gettime(CLOCK_REALTIME, &wall);
-  b->sequence_base_ = static_cast<int64_t>(wall.tv_sec) * 1'000'000 + wall.tv_nsec / 1000;
+  b->report_.incarnation = b->incarnation_;
   r.bridge = std::move(b);
   return r;
 }
 
 void SimBridge::on_action(const lcm::ReceiveBuffer* rbuf, const std::string&) {
   const int64_t now = monotonic_ns();
-  const Drop d = node::decode_action(rbuf->data, rbuf->data_size, max_limbs_, &action_);
+  const Drop d = node::decode_action(rbuf->data, rbuf->data_size, max_limbs_, &action_,
+                                     options_.auth_key.get());
   if (d != Drop::kNone) {
     ++report_.drops[static_cast<int>(d)];
     return;
@@ -140,19 +149,53 @@ void SimBridge::on_action(const lcm::ReceiveBuffer* rbuf, const std::string&) {
   }
   Robot& r = *robots_[static_cast<size_t>(index)];
   auto refuse = [&](Drop why) { ++r.report.drops[static_cast<int>(why)]; };
+  if (action_.incarnation != incarnation_) return refuse(Drop::kStale);  // an earlier run's
   if (action_.n_limbs != r.limbs) return refuse(Drop::kMorphologyMismatch);
-  const int64_t step = action_.sequence - sequence_base_;
+  if (action_.node_id != r.node_id && !take_node(r, now)) return refuse(Drop::kOtherNode);
+  const int64_t step = action_.sequence;
   if (step > r.current_step) return refuse(Drop::kUnexpectedSequence);
   if (step < 0 || r.current_step - step >= Robot::kRing) return refuse(Drop::kStale);
   Robot::Sent& s = r.sent[static_cast<size_t>(step % Robot::kRing)];
   if (s.sequence != action_.sequence) return refuse(Drop::kStale);
   if (s.answered) return refuse(Drop::kDuplicate);
   s.answered = true;
+  r.node_answered_ns = now;
   r.report.rtt_us.push_back(static_cast<double>(now - s.sent_ns) * 1e-3);
   if (step != r.current_step || r.current_answered) return refuse(Drop::kStale);  // late
   r.action.assign(action_.actions.begin(), action_.actions.end());
   r.current_answered = true;
   ++r.report.answered;
+}
+
+bool SimBridge::take_node(Robot& r, int64_t now_ns) {
+  const int64_t other = action_.node_id;
+  if (r.node_id != 0 && now_ns - r.node_answered_ns < kNodeSwitchAfterNs) {
+    // Two nodes answer this robot: keep the one it has, and say so once per node.
+    if (std::find(r.warned_nodes.begin(), r.warned_nodes.end(), other) == r.warned_nodes.end()) {
+      r.warned_nodes.push_back(other);
+      note_node(r, other);
+      if (options_.on_warning) {
+        char text[320];
+        std::snprintf(text, sizeof text,
+                      "robot %d (%s) is answered by two policy nodes: %016llx (followed) and "
+                      "%016llx (refused); two nodes on one LCM network fight over every robot",
+                      r.id, r.report.env.c_str(), static_cast<unsigned long long>(r.node_id),
+                      static_cast<unsigned long long>(other));
+        options_.on_warning(text);
+      }
+    }
+    return false;
+  }
+  if (r.node_id != 0) ++r.report.node_switches;
+  r.node_id = other;
+  note_node(r, other);
+  return true;
+}
+
+void SimBridge::note_node(Robot& r, int64_t node_id) {
+  std::vector<int64_t>& ids = r.report.node_ids;
+  if (ids.size() < kMaxNodesReported && std::find(ids.begin(), ids.end(), node_id) == ids.end())
+    ids.push_back(node_id);
 }
 
 bool SimBridge::all_answered() const {
@@ -220,13 +263,14 @@ BridgeReport SimBridge::run(const std::atomic<bool>* stop) {
         r->env->reset();
       }
       r->env->observe(r->observation.tokens.data());
-      r->observation.sequence = sequence_base_ + k;
+      r->observation.sequence = k;
       r->observation.utime = monotonic_ns() / 1000;
-      r->observation.encode(r->observation_wire.data(), 0, r->observation_bytes);
+      node::encode_message(r->observation, r->observation_wire.data(), r->observation_bytes,
+                           options_.auth_key.get());
       r->current_step = k;
       r->current_answered = false;
       Robot::Sent& s = r->sent[static_cast<size_t>(k % Robot::kRing)];
-      s.sequence = sequence_base_ + k;
+      s.sequence = k;
       s.answered = false;
       s.sent_ns = monotonic_ns();
       lcm_->publish(node::kObservationChannel, r->observation_wire.data(),

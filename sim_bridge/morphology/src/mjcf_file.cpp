@@ -1,13 +1,11 @@
 #include "mjcf_file.h"
 
-#include <sys/stat.h>
-
-#include <cerrno>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
-#include <fstream>
 #include <regex>
+
+#include "amorph/bounded_file.h"
 
 namespace amorph::sim::detail {
 namespace {
@@ -27,35 +25,12 @@ bool is_reference_rendering_file(const std::string& file) {
 
 // Reads a regular file of at most kMaxMjcfBytes without blocking on a FIFO or reading a device.
 bool read_bounded(const std::string& path, std::string* out, std::string* error) {
-  struct stat st {};
-  if (::stat(path.c_str(), &st) != 0) {
-    *error = std::strerror(errno);
+  BoundedRead r = read_bounded_file(path, kMaxMjcfBytes);
+  if (!r.ok) {
+    *error = r.error + (r.error.find("-byte limit") != std::string::npos ? " for an MJCF body" : "");
     return false;
   }
-  if (S_ISDIR(st.st_mode)) {
-    *error = "it is a directory";
-    return false;
-  }
-  if (!S_ISREG(st.st_mode)) {
-    *error = "not a regular file";
-    return false;
-  }
-  if (static_cast<unsigned long long>(st.st_size) > kMaxMjcfBytes) {
-    *error = "it is " + std::to_string(st.st_size) + " bytes, over the " +
-             std::to_string(kMaxMjcfBytes) + "-byte limit for an MJCF body";
-    return false;
-  }
-  std::ifstream in(path, std::ios::binary);
-  if (!in) {
-    *error = std::strerror(errno);
-    return false;
-  }
-  out->assign(static_cast<size_t>(st.st_size), '\0');
-  in.read(out->data(), st.st_size);
-  if (in.gcount() != st.st_size) {
-    *error = "read error";
-    return false;
-  }
+  *out = std::move(r.text);
   return true;
 }
 

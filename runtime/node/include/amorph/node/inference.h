@@ -1,7 +1,7 @@
 // InferenceStep: the inference thread's work between two waits: take every robot whose
 // observation is waiting on the ObservationBoard, run one Session::act_batch over all of them
 // (robots of different limb counts in one call), and encode one action_t per robot into
-// preallocated buffers, ready to publish.
+// preallocated buffers, ready to publish (signed, when the node has a key).
 //
 // Real-time contract: after create(), step() allocates nothing, takes no lock and makes no system
 // call (clock_gettime is the vDSO): tests/lcm/node_no_alloc_test.cpp counts allocations, and
@@ -9,8 +9,8 @@
 // encoded bytes is the caller's, outside step(): that is where LCM (a sendmsg under LCM's mutex)
 // takes over.
 //
-// Ownership: keeps its Policy alive through its Session; `board` must outlive it. The encoded
-// messages stay valid until the next step().
+// Ownership: keeps its Policy alive through its Session; `board` and `key` (if any) must outlive
+// it. The encoded messages stay valid until the next step().
 //
 // Thread model: step() and the encoded messages on one thread (the board's consumer). The
 // counters and the SampleRing's pop side may be used from any one other thread.
@@ -72,8 +72,10 @@ class InferenceStep {
  public:
   // A session for board->slots() robots of board->max_limbs() limbs. Fails when the policy's
   // outputs per token is not 1 (a node answers with one action per limb), when its features per
-  // token are not the board's, or when the session cannot be made.
-  static InferenceResult create(std::shared_ptr<const Policy> policy, ObservationBoard* board);
+  // token are not the board's, or when the session cannot be made. node_id goes into every
+  // action; with a key every action is signed.
+  static InferenceResult create(std::shared_ptr<const Policy> policy, ObservationBoard* board,
+                                int64_t node_id = 1, const MessageKey* key = nullptr);
 
   // Gathers, acts, encodes. Returns how many actions are ready (0: nothing was waiting).
   int step() noexcept AMORPH_NONBLOCKING;
@@ -91,6 +93,7 @@ class InferenceStep {
  private:
   InferenceStep() = default;
   ObservationBoard* board_ = nullptr;
+  const MessageKey* key_ = nullptr;
   std::unique_ptr<Session> session_;
   int features_ = 0;
   // Batch scratch, sized for board->slots() robots of max_limbs each.

@@ -13,6 +13,9 @@
 // Encoding is the generated encode() into a caller's buffer (no allocation). The functions are
 // thread-safe (no shared state) except that each message object belongs to one thread.
 //
+// With a MessageKey (auth.h), decode_* also drop a message whose MAC does not verify (bad_mac),
+// after the shape checks and before the decoder runs.
+//
 // Failure: never a crash or an exception: every malformed input maps to a Drop reason.
 #pragma once
 
@@ -26,6 +29,8 @@
 #include <cstdint>
 #include <string>
 #include <vector>
+
+#include "amorph/node/auth.h"
 
 namespace amorph::node {
 
@@ -55,14 +60,28 @@ enum class Drop : int {
   kBadMorphology,       // an announcement whose tree, names or hash are inconsistent
   kMorphologyMismatch,  // limb count or F disagree with the announcement of the same hash
   kTooManyRobots,       // more live robots than the node has slots
-  kStale,               // a sequence at or below one already taken (node) / answered late (sim)
+  kBadMac,              // a key is set and the message's MAC does not verify
+  kUnannounced,         // an observation from a robot id and incarnation no announcement named
+  kReplayed,            // an announcement of an incarnation the robot already left
+  kSequenceJump,        // a sequence more than kMaxSequenceStep above the last one taken
+  kStale,               // a sequence at or below one already taken (node) / answered late or
+                        // for a previous incarnation (sim)
   kDuplicate,           // a second action for a step already answered (sim)
   kUnexpectedSequence,  // an action for a step the robot has not observed yet (sim)
+  kOtherNode,           // an action from a second policy node while the first one answers (sim)
   kSuperseded,          // a newer observation replaced this one before the policy took it
   kActFailed,           // the policy refused the tokens (non-finite output)
   kCount
 };
 inline constexpr int kDropReasons = static_cast<int>(Drop::kCount);
+
+// Within one incarnation a robot's sequence rises by one per control step; a jump larger than
+// this is refused (sequence_jump) unless the robot has been unserved for kResyncAfterNs, so that
+// one corrupt or forged sequence cannot lock a robot out.
+inline constexpr int64_t kMaxSequenceStep = int64_t{1} << 20;
+// A robot none of whose observations was taken for this long gets its sequence re-based on the
+// next one (its counter went backwards, or it was away): stale observations cannot lock it out.
+inline constexpr int64_t kResyncAfterNs = 1'000'000'000;
 
 // Short stable names ("too_many_limbs"), for stats and JSON.
 const char* to_string(Drop drop) noexcept;
@@ -97,21 +116,37 @@ void reserve_observation(amorph_lcm::observation_t* msg, int max_tokens);
 void reserve_action(amorph_lcm::action_t* msg, int max_limbs);
 
 // Checks raw observation bytes in this order: truncated, wrong_type, no_limbs, too_many_limbs,
-// wrong_features, size_mismatch (n_tokens vs n_limbs x F, then the byte count), decode_failed,
-// non_finite. On kNone *out holds the message; otherwise *out is unspecified.
+// wrong_features, size_mismatch (n_tokens vs n_limbs x F, then the byte count), bad_mac (with a
+// key), decode_failed, non_finite. On kNone *out holds the message; otherwise it is unspecified.
 Drop decode_observation(const void* data, size_t size, const ObservationLimits& limits,
-                        amorph_lcm::observation_t* out) noexcept;
+                        amorph_lcm::observation_t* out, const MessageKey* key = nullptr) noexcept;
 
 // Checks raw action bytes: truncated, wrong_type, no_limbs, too_many_limbs (over max_limbs),
-// size_mismatch, decode_failed, non_finite. Whether the robot and sequence fit is the caller's.
-Drop decode_action(const void* data, size_t size, int max_limbs,
-                   amorph_lcm::action_t* out) noexcept;
+// size_mismatch, bad_mac, decode_failed, non_finite. Whether the robot, incarnation and
+// sequence fit is the caller's.
+Drop decode_action(const void* data, size_t size, int max_limbs, amorph_lcm::action_t* out,
+                   const MessageKey* key = nullptr) noexcept;
 
 // Checks raw announcement bytes: truncated, wrong_type, no_limbs, too_many_limbs (over
-// kMaxAnnouncedLimbs), size_mismatch (every string's length walked against the bytes),
+// kMaxAnnouncedLimbs), size_mismatch (every string's length walked against the bytes), bad_mac,
 // decode_failed, then bad_morphology: parents[0] != -1, parents[i] outside [0, i), an empty or
-// oversized name, features_per_limb < 1, or a hash that is not morphology_hash() of the contents.
-Drop decode_morphology(const void* data, size_t size, amorph_lcm::morphology_t* out) noexcept;
+// oversized name, features_per_limb < 1, incarnation 0, or a hash that is not morphology_hash()
+// of the contents.
+Drop decode_morphology(const void* data, size_t size, amorph_lcm::morphology_t* out,
+                       const MessageKey* key = nullptr) noexcept;
+
+// Encodes `msg` into buf (capacity bytes) and, with a key, signs it. Returns the encoded size,
+// or 0 when it does not fit. Allocates nothing, no system call: usable on a real-time thread.
+template <typename Message>
+int encode_message(const Message& msg, uint8_t* buf, int capacity, const MessageKey* key) noexcept {
+  const int size = msg.encode(buf, 0, capacity);
+  if (size <= static_cast<int>(kMacBytes)) return 0;
+  if (key) key->sign(buf, static_cast<size_t>(size));
+  return size;
+}
+
+// A random non-zero 64-bit number (getrandom): a robot's incarnation, a node's id. Not real-time.
+int64_t new_run_id();
 
 // FNV-1a (64-bit) over F and the limb count (int32, little-endian), each name with its
 // terminating zero, and each parent (int32, little-endian): the identity of a body.

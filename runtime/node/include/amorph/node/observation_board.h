@@ -31,6 +31,7 @@ namespace amorph::node {
 struct ObservationHeader {
   int32_t robot_id = 0;
   int32_t n_limbs = 0;
+  int64_t incarnation = 0;
   int64_t sequence = 0;
   int64_t morphology_hash = 0;
   int64_t received_ns = 0;  // [ns] CLOCK_MONOTONIC when the receive thread accepted it

@@ -20,6 +20,10 @@
 // Cost: create() allocates everything (the session, 3 board buffers per robot, encode buffers).
 // Failure: create() returns an error string (LCM did not start, bad sizes, not an actor);
 // malformed messages are counted per reason (stats()) and never stop the node.
+//
+// A second node: the receive thread also listens to the action channel. An action signed by
+// another node id (two policy nodes answering the same robots) is counted in
+// NodeStats::other_node_actions, with that node's id: `amorph serve` says so loudly.
 #pragma once
 
 #include <atomic>
@@ -50,6 +54,9 @@ struct NodeOptions {
   int64_t reclaim_after_ms = 2000;       // a robot silent this long gives up its slot
   int inference_cpu = -1;                // pin the inference thread (-1: do not)
   int receive_cpu = -1;                  // pin the receive thread (-1: do not)
+  // Authenticated control: with a key every message in and out carries a MAC (auth.h); without
+  // one the mac fields are ignored and sent as zeros.
+  std::shared_ptr<const MessageKey> auth_key;
 };
 
 // Counters since start; every field is read from relaxed atomics (a consistent-enough view).
@@ -59,8 +66,14 @@ struct NodeStats {
   uint64_t calls = 0;         // act_batch calls
   uint64_t answered = 0;      // actions published
   uint64_t publish_failures = 0;
+  uint64_t restarts = 0;      // robots that announced a new incarnation (restarted)
+  uint64_t resyncs = 0;       // robots whose sequence was re-based after kResyncAfterNs unserved
+  uint64_t other_node_actions = 0;  // actions on the channel from another node id
+  int64_t other_node_id = 0;        // the last such node's id (0: none seen)
+  bool other_node_authenticated = false;  // ... and whether its MAC verified under our key
   uint64_t observation_drops[kDropReasons] = {};  // by Drop reason (incl. superseded, act_failed)
   uint64_t morphology_drops[kDropReasons] = {};
+  uint64_t action_drops[kDropReasons] = {};  // actions heard on the channel that fail the checks
 };
 
 // The memory a node for these options allocates at create() [bytes], and the most it may.
@@ -95,6 +108,7 @@ class PolicyNode {
   SampleRing& samples() { return inference_->samples(); }
   const NodeOptions& options() const { return options_; }
   const Policy& policy() const { return inference_->session().policy(); }
+  int64_t node_id() const { return node_id_; }  // random, drawn at create(); in every action
 
   PolicyNode(const PolicyNode&) = delete;
   PolicyNode& operator=(const PolicyNode&) = delete;
@@ -105,12 +119,20 @@ class PolicyNode {
   void inference_loop();
   void on_observation(const lcm::ReceiveBuffer* rbuf, const std::string& channel);
   void on_morphology(const lcm::ReceiveBuffer* rbuf, const std::string& channel);
+  void on_action(const lcm::ReceiveBuffer* rbuf, const std::string& channel);
 
   NodeOptions options_;
   std::unique_ptr<lcm::LCM> owned_lcm_;
   lcm::LCM* lcm_ = nullptr;
   lcm::Subscription* obs_sub_ = nullptr;
   lcm::Subscription* morph_sub_ = nullptr;
+  lcm::Subscription* action_sub_ = nullptr;
+  int64_t node_id_ = 0;
+  amorph_lcm::action_t heard_action_{};  // decode target for other nodes' actions
+  DropCounts action_drops_;
+  std::atomic<uint64_t> other_node_actions_{0};
+  std::atomic<int64_t> other_node_id_{0};
+  std::atomic<bool> other_node_authenticated_{false};
   std::unique_ptr<ObservationBoard> board_;
   std::unique_ptr<ObservationReceiver> receiver_;
   std::unique_ptr<InferenceStep> inference_;

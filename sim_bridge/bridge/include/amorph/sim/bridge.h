@@ -2,8 +2,8 @@
 // what `amorph sim` runs, and the robot side of the message contract in schemas/*.lcm.
 //
 // Every control step, robot after robot applies its current action, steps its Env, and at once
-// publishes its observation_t (sequence numbers start at the wall clock in microseconds, so a
-// restarted bridge continues above its last run). Real time (default): control steps start
+// publishes its observation_t (sequence numbers count control steps from 0 within the bridge's
+// incarnation, a random number drawn at create(): a restarted bridge is a new incarnation). Real time (default): control steps start
 // 1/rate_hz of wall time apart; the action answering a robot's step k must arrive before that
 // robot's step k+1 (its deadline: a full period after its observation went out, wherever it is
 // in the stepping order), otherwise the robot holds its last action and counts a deadline miss. Lockstep: each step waits until every
@@ -13,10 +13,16 @@
 // own Env::dt() of simulated time.
 // Every robot's morphology_t is announced at start and every announce_period_s, so a node that
 // (re)starts mid-run learns the bodies.
-// Actions are checked (messages.h) and matched by robot id and sequence: an answer to an older
-// step (late), a second answer (duplicate), an answer to a step not yet published, or one with
-// the wrong limb count is dropped and counted per robot; actions for robot ids this bridge does
-// not run are ignored (another bridge's) and counted as foreign.
+// Actions are checked (messages.h; with a key, their MAC too) and matched by robot id,
+// incarnation and sequence: an answer to an older step (late) or to an earlier incarnation, a
+// second answer (duplicate), an answer to a step not yet published, or one with the wrong limb
+// count is dropped and counted per robot; actions for robot ids this bridge does not run are
+// ignored (another bridge's) and counted as foreign.
+// One node answers a robot: the first whose answer it takes. Answers from another node id while
+// that one still answers (within kNodeSwitchAfterNs) are refused (other_node), counted, and
+// reported through BridgeOptions::on_warning once per robot and node: two policy nodes on one
+// network. After that long without an answer from its node, a robot takes the next node that
+// answers (a restarted node has a new id).
 //
 // Threads: run() uses the calling thread only (it steps, publishes and handles LCM in one loop;
 // round-trip times are taken when the loop handles the answer, so while it is stepping other
@@ -29,6 +35,7 @@
 
 #include <atomic>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -44,6 +51,9 @@ struct ReceiveBuffer;
 
 namespace amorph::sim {
 
+// A robot whose node has not answered for this long takes answers from another node.
+inline constexpr int64_t kNodeSwitchAfterNs = 500'000'000;
+
 struct BridgeOptions {
   std::vector<std::string> envs;      // morphology names or MJCF paths: one robot each
   double rate_hz = 500;               // control steps per second of wall time
@@ -55,6 +65,12 @@ struct BridgeOptions {
   int32_t robot_id_base = 0;          // robot r is robot id robot_id_base + r
   double announce_period_s = 1.0;
   int cpu = -1;                       // pin the calling thread during run() (-1: do not)
+  // Authenticated control (node/auth.h): sign every observation and announcement, accept only
+  // actions whose MAC verifies. Null: unauthenticated.
+  std::shared_ptr<const node::MessageKey> auth_key;
+  // Called from run()'s thread when something needs a person's attention (a second node); may be
+  // empty. Not on the control path: at most once per robot and node.
+  std::function<void(const std::string&)> on_warning;
 };
 
 struct RobotReport {
@@ -69,13 +85,18 @@ struct RobotReport {
   double total_return = 0;            // sum of rewards over the run (across episodes)
   int64_t episodes = 0;               // episodes that ended (terminated or truncated)
   uint64_t drops[node::kDropReasons] = {};  // this robot's actions refused, by reason
+  // Every node id that answered this robot, in order of first answer (at most kMaxNodesReported).
+  std::vector<int64_t> node_ids;
+  int64_t node_switches = 0;          // times it took a new node after its node fell silent
 };
+inline constexpr size_t kMaxNodesReported = 8;
 
 struct BridgeReport {
   std::vector<RobotReport> robots;
   int64_t control_steps = 0;          // steps run (fewer than planned if stopped early)
   int64_t overruns = 0;               // real time: steps that started after their slot ended
   double wall_s = 0;
+  int64_t incarnation = 0;            // the bridge's, in every observation and announcement
   uint64_t foreign_actions = 0;       // well-formed actions for robot ids not in this bridge
   uint64_t drops[node::kDropReasons] = {};  // actions refused before a robot could be named
 };
@@ -109,6 +130,9 @@ class SimBridge {
   // Handles LCM until deadline_ns (CLOCK_MONOTONIC), or in lockstep until every robot answered.
   void pump_until(int64_t deadline_ns, bool until_all_answered);
   bool all_answered() const;
+  // action_ comes from another node than r's: true when r takes it as its node now.
+  bool take_node(Robot& r, int64_t now_ns);
+  void note_node(Robot& r, int64_t node_id);
   void drain();                        // handles every message already waiting
   void announce();
   void close_deadline(Robot& r);        // an unanswered awaited step becomes a miss
@@ -120,7 +144,7 @@ class SimBridge {
   std::vector<std::unique_ptr<Robot>> robots_;
   amorph_lcm::action_t action_{};     // decode target, capacity for the largest robot
   int max_limbs_ = 0;
-  int64_t sequence_base_ = 0;
+  int64_t incarnation_ = 0;
   BridgeReport report_;
 };
 
