@@ -12,6 +12,10 @@ endif()
 if(TARGET amorph_node)
   add_executable(lcm_pingpong lcm_pingpong.cpp)
   target_link_libraries(lcm_pingpong PRIVATE amorph_node amorph_cli_args)
+  add_executable(lcm_flood lcm_flood.cpp)              # a hostile sender, for --flood
+  target_link_libraries(lcm_flood PRIVATE amorph_node amorph_cli_args)
+  add_executable(lcm_mac lcm_mac.cpp)                  # sign/verify cost per message
+  target_link_libraries(lcm_mac PRIVATE amorph_node amorph_cli_args)
 endif()
 
 # trainer/nn: one full TD3 iteration of the C++ trainer; bench/td3_vs_torch.py runs it beside

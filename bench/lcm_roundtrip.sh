@@ -8,7 +8,9 @@
 #   bench/lcm_roundtrip.sh [--build DIR] [--seconds S] [--rate HZ] [--policy FILE]
 #                          [--robots "1 4 16 32"] [--kernels auto|reference|avx2|avx512]
 #                          [--rt-priority P] [--no-pin] [--keep-awake]
-#                          [--bodies "walker_7_main hopper_3 ..."]
+#                          [--bodies "walker_7_main hopper_3 ..."] [--auth]
+#                          [--flood RATE] [--flood-kind garbage|forged] [--flood-cpu C]
+#                          [--flood-rt P]
 #
 # The robots cycle through --bodies (default: eight mixed bodies of 3..9 limbs, most of them RK4
 # walkers and humanoids at ~60-130 us per env step; "cheetah_7_full cheetah_4_front" are ~25 us
@@ -23,9 +25,22 @@
 # milliseconds. SCHED_IDLE yields at once to anything else that wants the CPU (the node and the
 # sim, at any policy); it costs only power. A real-time host gets the same from idle=poll or a
 # cpuidle latency limit; this is the recipe for a VM.
+#
+# --auth gives both processes one new key (amorph keygen; --auth-key): every message is signed and
+# checked, so the rows show what authenticated control costs.
+#
+# --flood RATE runs bench/lcm_flood beside each case: RATE hostile messages per second on
+# AMORPH_OBS (--flood-kind garbage: random bytes; forged: well-formed observations for the real
+# robot ids under made-up incarnations and MACs) for the whole run, pinned to --flood-cpu
+# (default: not pinned) and, with --flood-rt P, at SCHED_FIFO priority P: above the robots' P it
+# takes the CPU whenever it wants, as a NIC flood's interrupts would (on loopback the receive
+# work of every datagram runs in the sender). Each row then also says how many were sent, how many the node counted
+# as dropped (by reason) and how many the kernel dropped at the node's socket (its "kernel
+# drops", from /proc/net/udp); what is in none of them is printed as "uncounted".
 set -euo pipefail
 cd "$(dirname "$0")/.."
 build=build-lcm seconds=10 rate=500 policy="" robots="1 4 16 32" kernels=auto rt=0 pin=1 awake=0
+auth=0 flood=0 flood_kind=garbage flood_cpu=-1 flood_rt=0
 bodies="walker_7_main humanoid_2d_9_full cheetah_4_front hopper_3 walker_4_flipped cheetah_7_full
 humanoid_2d_7_left_leg hopper_5"
 while (($#)); do
@@ -40,12 +55,19 @@ while (($#)); do
     --no-pin) pin=0; shift ;;
     --keep-awake) awake=1; shift ;;
     --bodies) bodies=$2; shift 2 ;;
+    --auth) auth=1; shift ;;
+    --flood) flood=$2; shift 2 ;;
+    --flood-kind) flood_kind=$2; shift 2 ;;
+    --flood-cpu) flood_cpu=$2; shift 2 ;;
+    --flood-rt) flood_rt=$2; shift 2 ;;
     *) echo "usage: see the header of $0" >&2; exit 2 ;;
   esac
 done
 amorph=$build/cli/amorph
 pingpong=$build/bench/lcm_pingpong
+flooder=$build/bench/lcm_flood
 [[ -x $amorph && -x $pingpong ]] || { echo "build $amorph and $pingpong first" >&2; exit 1; }
+[[ $flood == 0 || -x $flooder ]] || { echo "build $flooder first" >&2; exit 1; }
 
 if [[ -z "${AMORPH_IN_BENCH_NETNS:-}" ]]; then
   # Re-enter this script inside a private network namespace.
@@ -59,7 +81,9 @@ if [[ -z "${AMORPH_IN_BENCH_NETNS:-}" ]]; then
   exec unshare -n sh -c 'ip link set lo up && ip route add 224.0.0.0/4 dev lo && exec "$0" "$@"' \
     "$0" --build "$build" --seconds "$seconds" --rate "$rate" --policy "$policy" \
     --robots "$robots" --kernels "$kernels" --rt-priority "$rt" --bodies "$bodies" \
-    $([[ $pin == 0 ]] && echo --no-pin) $([[ $awake == 1 ]] && echo --keep-awake)
+    --flood "$flood" --flood-kind "$flood_kind" --flood-cpu "$flood_cpu" --flood-rt "$flood_rt" \
+    $([[ $pin == 0 ]] && echo --no-pin) $([[ $awake == 1 ]] && echo --keep-awake) \
+    $([[ $auth == 1 ]] && echo --auth)
 fi
 
 # Inside the namespace from here on.
@@ -72,6 +96,12 @@ if [[ $pin == 1 ]]; then
 fi
 rt_cmd=() rt_opt=()
 [[ $rt == 0 ]] || rt_cmd=(chrt -f "$rt") rt_opt=(--rt-priority "$rt")
+auth_opt=()
+if [[ $auth == 1 ]]; then
+  rm -f "$BENCH_TMP/key"
+  "$amorph" keygen "$BENCH_TMP/key" >/dev/null
+  auth_opt=(--auth-key "$BENCH_TMP/key")
+fi
 read -r -a bodies <<<"$(echo $bodies)"
 tmp=$BENCH_TMP
 awake_pids=()
@@ -84,7 +114,7 @@ fi
 
 echo "# $(date -u +%FT%TZ), $(nproc) cores, load average $(cut -d' ' -f1-3 /proc/loadavg)," \
      "kernels=$kernels, rt-priority=$rt, pinned=$pin, keep-awake=$awake, ${seconds} s per case," \
-     "bodies: ${bodies[*]}"
+     "auth=$auth, flood=$flood/s ($flood_kind, rt $flood_rt), bodies: ${bodies[*]}"
 "${rt_cmd[@]}" "$pingpong" --echo --url "$url" "${echo_pin[@]}" & echo_pid=$!
 sleep 0.3
 echo -n "transport (lcm_pingpong, 580 B at $rate Hz): "
@@ -98,14 +128,24 @@ for n in $robots; do
   for ((i = 0; i < n; ++i)); do envs+=("${bodies[i % ${#bodies[@]}]}"); done
   list=$(IFS=,; echo "${envs[*]}")
   "$amorph" serve --policy "$policy" --lcm-url "$url" --stats-seconds 0 \
-    "${serve_pin[@]}" "${rt_opt[@]}" 2>"$tmp/serve.err" & serve_pid=$!
+    "${serve_pin[@]}" "${rt_opt[@]}" "${auth_opt[@]}" 2>"$tmp/serve.err" & serve_pid=$!
   for _ in $(seq 100); do grep -q "for up to" "$tmp/serve.err" && break; sleep 0.05; done
+  echo '{"sent": 0}' >"$tmp/flood.json"
+  if [[ $flood != 0 ]]; then
+    flood_cmd=()
+    [[ $flood_rt == 0 ]] || flood_cmd=(chrt -f "$flood_rt")
+    "${flood_cmd[@]}" "$flooder" --url "$url" --rate "$flood" --seconds "$((${seconds%.*} + 1))" --kind "$flood_kind" \
+      --robots "$n" --cpu "$flood_cpu" >"$tmp/flood.json" & flood_pid=$!
+  fi
   "$amorph" sim --envs "$list" --rate "$rate" --seconds "$seconds" --lcm-url "$url" \
-    --json "${sim_pin[@]}" "${rt_opt[@]}" >"$tmp/sim.json"
+    --json "${sim_pin[@]}" "${rt_opt[@]}" "${auth_opt[@]}" >"$tmp/sim.json"
+  [[ $flood == 0 ]] || wait $flood_pid
+  sleep 0.2  # let the node handle what is still queued
   kill -TERM $serve_pid; wait $serve_pid || true
-  /usr/bin/python3 - "$tmp/sim.json" "$tmp/serve.err" "$n" <<'PY'
+  /usr/bin/python3 - "$tmp/sim.json" "$tmp/serve.err" "$n" "$tmp/flood.json" <<'PY'
 import json, re, sys
 sim = json.load(open(sys.argv[1]))
+flood = json.load(open(sys.argv[4]))
 final = [l for l in open(sys.argv[2]) if "final:" in l][-1]
 act = re.search(r"act p50 ([0-9.]+) us p99 ([0-9.]+) us", final)
 batch = re.search(r"batch mean ([0-9.]+)", final)
@@ -120,5 +160,16 @@ print("%-7s %-6d %8.0f %9s %9s %9s %9s %8d %9.3f%% %9s %9s %7s" % (
 if sim["overruns"]:
     print("        (stepping the robots overran the 1/rate slot in %d of %d steps)" % (
         sim["overruns"], sim["control_steps"]))
+if flood["sent"]:
+    obs = re.search(r"drops \(obs\): ([^|]*)", final).group(1)
+    counted = {k: int(v) for k, v in re.findall(r"([a-z_]+) ([0-9]+)", obs)}
+    # Drops of the robots' own observations are not the flood's: superseded, act_failed.
+    flood_counted = sum(v for k, v in counted.items() if k not in ("superseded", "act_failed"))
+    kernel = re.search(r"kernel drops ([0-9]+)", final)
+    kernel_drops = int(kernel.group(1)) if kernel else 0
+    print("        flood: %d sent (%.0f/s); node counted %d (%s); kernel dropped %d at the "
+          "node's socket; uncounted %d" % (
+              flood["sent"], flood["rate"], flood_counted, obs.strip(), kernel_drops,
+              max(0, flood["sent"] - flood_counted - kernel_drops)))
 PY
 done

@@ -48,6 +48,8 @@ void print_stats(node::PolicyNode& n, double period_s, int64_t window_ns, const 
   if (st.resyncs) extra += " | resyncs " + std::to_string(st.resyncs);
   if (drop_list(st.action_drops) != "none") extra += " | drops (act): " + drop_list(st.action_drops);
   if (st.publish_failures) extra += " | publish failures " + std::to_string(st.publish_failures);
+  if (const uint64_t kernel = node::udp_receive_drops())
+    extra += " | kernel drops " + std::to_string(kernel) + " (receive buffer full)";
   std::fprintf(stderr,
                "amorph serve: %s%d robots | %.1f calls/s | batch mean %.2f max %d | act p50 %.1f us "
                "p99 %.1f us max %.1f us | answered %llu | drops (obs): %s | drops (morph): %s%s\n",

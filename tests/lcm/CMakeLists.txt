@@ -5,6 +5,10 @@ if(TARGET amorph_node)
   amorph_test(lcm_messages_test LABEL lcm SOURCES messages_test.cpp LIBS amorph_node)
   amorph_test(lcm_node_test LABEL lcm SOURCES node_test.cpp LIBS amorph_node)
   amorph_test(lcm_node_no_alloc_test LABEL lcm SOURCES node_no_alloc_test.cpp LIBS amorph_node)
+  # The fuzzer's seeds (tests/fuzz/seeds/lcm_messages), written by this tool.
+  add_executable(lcm_fuzz_seeds fuzz_seeds_main.cpp)
+  target_link_libraries(lcm_fuzz_seeds PRIVATE amorph_node GTest::gtest)
+  target_include_directories(lcm_fuzz_seeds PRIVATE ${PROJECT_SOURCE_DIR}/tests)
   # amorph serve (and, when the bridge is built, amorph sim) as processes.
   amorph_test(lcm_processes_test LABEL lcm SOURCES processes_test.cpp LIBS amorph_node)
   target_compile_definitions(lcm_processes_test PRIVATE AMORPH_BINARY="$<TARGET_FILE:amorph>")

@@ -5,6 +5,10 @@
 #include <time.h>
 
 #include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <set>
+#include <sstream>
 
 #include <lcm/lcm-cpp.hpp>
 
@@ -18,6 +22,32 @@ std::string set_realtime_priority(int priority) {
     return "SCHED_FIFO priority " + std::to_string(priority) + ": " + std::strerror(rc) +
            " (needs root or CAP_SYS_NICE)";
   return "";
+}
+
+uint64_t udp_receive_drops() {
+  // The inodes of this process's sockets ("socket:[12345]" links in /proc/self/fd)...
+  std::set<unsigned long> inodes;
+  std::error_code ec;
+  for (const auto& fd : std::filesystem::directory_iterator("/proc/self/fd", ec)) {
+    const std::string target = std::filesystem::read_symlink(fd.path(), ec).string();
+    if (!ec && target.rfind("socket:[", 0) == 0)
+      inodes.insert(std::strtoul(target.c_str() + 8, nullptr, 10));
+  }
+  // ...and the drops column of their lines in /proc/net/udp (inode is field 10, drops 13).
+  uint64_t drops = 0;
+  for (const char* table : {"/proc/net/udp", "/proc/net/udp6"}) {
+    std::ifstream in(table);
+    std::string line;
+    std::getline(in, line);  // the header
+    while (std::getline(in, line)) {
+      std::istringstream fields(line);
+      std::string f[13];
+      for (std::string& x : f) fields >> x;
+      if (inodes.count(std::strtoul(f[9].c_str(), nullptr, 10)))
+        drops += std::strtoull(f[12].c_str(), nullptr, 10);
+    }
+  }
+  return drops;
 }
 
 size_t node_memory_bytes(const NetworkConfig& c, const NodeOptions& o) {

@@ -142,6 +142,12 @@ class PolicyNode {
   std::atomic<uint64_t> publish_failures_{0};
 };
 
+// Datagrams the kernel dropped at this process's UDP sockets (LCM's udpm receive socket among
+// them) because their receive buffer was full: what a flood costs before any code of ours sees
+// it. Reads /proc/self/fd and /proc/net/udp{,6} (Linux); 0 where they cannot be read. Allocates
+// and does file I/O: for stats, not the hot path.
+uint64_t udp_receive_drops();
+
 // Makes the calling thread SCHED_FIFO at `priority` (1..99; needs root or CAP_SYS_NICE). Threads
 // it creates afterwards inherit the policy (LCM's internal receive thread included), so call it
 // before creating the LCM instance and the node. Returns "" or what failed.
