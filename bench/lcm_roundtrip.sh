@@ -35,8 +35,8 @@
 # (default: not pinned) and, with --flood-rt P, at SCHED_FIFO priority P: above the robots' P it
 # takes the CPU whenever it wants, as a NIC flood's interrupts would (on loopback the receive
 # work of every datagram runs in the sender). Each row then also says how many were sent, how many the node counted
-# as dropped (by reason) and how many the kernel dropped at the node's socket (its "kernel
-# drops", from /proc/net/udp); what is in none of them is printed as "uncounted".
+# as dropped (by reason) and how many the kernel dropped at the node's socket (its
+# "kernel_drops"); what is in none of them is printed as "uncounted".
 set -euo pipefail
 cd "$(dirname "$0")/.."
 build=build-lcm seconds=10 rate=500 policy="" robots="1 4 16 32" kernels=auto rt=0 pin=1 awake=0
@@ -165,11 +165,15 @@ if flood["sent"]:
     counted = {k: int(v) for k, v in re.findall(r"([a-z_]+) ([0-9]+)", obs)}
     # Drops of the robots' own observations are not the flood's: superseded, act_failed.
     flood_counted = sum(v for k, v in counted.items() if k not in ("superseded", "act_failed"))
-    kernel = re.search(r"kernel drops ([0-9]+)", final)
+    kernel = re.search(r"kernel_drops ([0-9]+)", final)
     kernel_drops = int(kernel.group(1)) if kernel else 0
     print("        flood: %d sent (%.0f/s); node counted %d (%s); kernel dropped %d at the "
           "node's socket; uncounted %d" % (
               flood["sent"], flood["rate"], flood_counted, obs.strip(), kernel_drops,
               max(0, flood["sent"] - flood_counted - kernel_drops)))
+    sim_in = sim.get("input", {})
+    if sim_in:
+        print("        sim's socket: %d datagrams, %d other channels, %d kernel drops" % (
+            sim_in["datagrams"], sim_in["other_channel"], sim_in["kernel_drops"]))
 PY
 done

@@ -30,6 +30,22 @@ std::string drop_list(const uint64_t (&counts)[kDropReasons]) {
   return s.empty() ? "none" : s;
 }
 
+// "datagrams 123: other_channel 4, kernel_drops 2": what the node's socket delivered and what
+// went no further than the framing (udpm only).
+std::string input_summary(const node::UdpmStats& in) {
+  std::string s = "datagrams " + std::to_string(in.datagrams);
+  std::string reasons;
+  auto add = [&](const char* name, uint64_t n) {
+    if (n) reasons += (reasons.empty() ? ": " : ", ") + std::string(name) + " " + std::to_string(n);
+  };
+  add("not_lcm", in.not_lcm);
+  add("other_channel", in.other_channel);
+  add("too_large", in.too_large);
+  add("fragments_dropped", in.fragments_dropped);
+  add("kernel_drops", in.kernel_drops);
+  return s + reasons;
+}
+
 // One stats line covering the samples since the previous line.
 void print_stats(node::PolicyNode& n, double period_s, int64_t window_ns, const char* label) {
   std::vector<double> act_us;
@@ -48,8 +64,7 @@ void print_stats(node::PolicyNode& n, double period_s, int64_t window_ns, const 
   if (st.resyncs) extra += " | resyncs " + std::to_string(st.resyncs);
   if (drop_list(st.action_drops) != "none") extra += " | drops (act): " + drop_list(st.action_drops);
   if (st.publish_failures) extra += " | publish failures " + std::to_string(st.publish_failures);
-  if (const uint64_t kernel = node::udp_receive_drops())
-    extra += " | kernel drops " + std::to_string(kernel) + " (receive buffer full)";
+  if (st.counts_datagrams) extra += " | " + input_summary(st.input);
   std::fprintf(stderr,
                "amorph serve: %s%d robots | %.1f calls/s | batch mean %.2f max %d | act p50 %.1f us "
                "p99 %.1f us max %.1f us | answered %llu | drops (obs): %s | drops (morph): %s%s\n",

@@ -165,6 +165,16 @@ int run_sim(int argc, char** argv) {
     j.field("rate_hz", o.rate_hz).field("lockstep", o.lockstep);
     j.field("control_steps", report.control_steps).field("overruns", report.overruns);
     j.field("wall_s", report.wall_s).field("foreign_actions", report.foreign_actions);
+    if (report.counts_datagrams) {
+      // What the bridge's socket delivered (udpm): every datagram, and what the framing refused.
+      const node::UdpmStats& in = report.input;
+      j.key("input").begin_object();
+      j.field("datagrams", in.datagrams).field("messages", in.messages);
+      j.field("fragments_used", in.fragments_used).field("not_lcm", in.not_lcm);
+      j.field("other_channel", in.other_channel).field("too_large", in.too_large);
+      j.field("fragments_dropped", in.fragments_dropped).field("kernel_drops", in.kernel_drops);
+      j.end_object();
+    }
     j.key("dropped");
     drops_json(j, report.drops);
     j.end_object();

@@ -11,6 +11,7 @@ add_library(amorph_node STATIC
   src/messages.cpp
   src/observation_board.cpp
   src/receiver.cpp
+  src/udpm_receiver.cpp
   src/inference.cpp
   src/policy_node.cpp)
 target_include_directories(amorph_node PUBLIC include)

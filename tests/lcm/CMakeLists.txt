@@ -5,6 +5,7 @@ if(TARGET amorph_node)
   amorph_test(lcm_messages_test LABEL lcm SOURCES messages_test.cpp LIBS amorph_node)
   amorph_test(lcm_node_test LABEL lcm SOURCES node_test.cpp LIBS amorph_node)
   amorph_test(lcm_node_no_alloc_test LABEL lcm SOURCES node_no_alloc_test.cpp LIBS amorph_node)
+  amorph_test(lcm_udpm_receiver_test LABEL lcm SOURCES udpm_receiver_test.cpp LIBS amorph_node)
   # The fuzzer's seeds (tests/fuzz/seeds/lcm_messages), written by this tool.
   add_executable(lcm_fuzz_seeds fuzz_seeds_main.cpp)
   target_link_libraries(lcm_fuzz_seeds PRIVATE amorph_node GTest::gtest)

@@ -121,6 +121,11 @@ int action_bytes(int n_limbs) {
   return fixed + 4 * n_limbs;
 }
 
+size_t max_morphology_bytes(int n_limbs) {
+  const size_t n = static_cast<size_t>(n_limbs), string = 4 + kMaxNameBytes + 1;
+  return kMorphStringsAt + string + n * (string + 4) + kMacBytes;
+}
+
 void reserve_observation(observation_t* msg, int max_tokens) {
   msg->tokens.reserve(static_cast<size_t>(max_tokens));
   (void)observation_t::getHash();  // the hash is a function-local static: compute it now

@@ -4,15 +4,18 @@
 #include <sched.h>
 #include <time.h>
 
+#include <poll.h>
+
+#include <algorithm>
 #include <cstring>
-#include <filesystem>
-#include <fstream>
-#include <set>
-#include <sstream>
 
 #include <lcm/lcm-cpp.hpp>
 
 namespace amorph::node {
+namespace {
+// The channels the node listens to, in the order MessageInput numbers them.
+enum NodeChannel : int { kObservations, kAnnouncements, kActions };
+}  // namespace
 
 std::string set_realtime_priority(int priority) {
   sched_param sp{};
@@ -22,32 +25,6 @@ std::string set_realtime_priority(int priority) {
     return "SCHED_FIFO priority " + std::to_string(priority) + ": " + std::strerror(rc) +
            " (needs root or CAP_SYS_NICE)";
   return "";
-}
-
-uint64_t udp_receive_drops() {
-  // The inodes of this process's sockets ("socket:[12345]" links in /proc/self/fd)...
-  std::set<unsigned long> inodes;
-  std::error_code ec;
-  for (const auto& fd : std::filesystem::directory_iterator("/proc/self/fd", ec)) {
-    const std::string target = std::filesystem::read_symlink(fd.path(), ec).string();
-    if (!ec && target.rfind("socket:[", 0) == 0)
-      inodes.insert(std::strtoul(target.c_str() + 8, nullptr, 10));
-  }
-  // ...and the drops column of their lines in /proc/net/udp (inode is field 10, drops 13).
-  uint64_t drops = 0;
-  for (const char* table : {"/proc/net/udp", "/proc/net/udp6"}) {
-    std::ifstream in(table);
-    std::string line;
-    std::getline(in, line);  // the header
-    while (std::getline(in, line)) {
-      std::istringstream fields(line);
-      std::string f[13];
-      for (std::string& x : f) fields >> x;
-      if (inodes.count(std::strtoul(f[9].c_str(), nullptr, 10)))
-        drops += std::strtoull(f[12].c_str(), nullptr, 10);
-    }
-  }
-  return drops;
 }
 
 size_t node_memory_bytes(const NetworkConfig& c, const NodeOptions& o) {
@@ -113,13 +90,20 @@ NodeResult PolicyNode::create(std::shared_ptr<const Policy> policy, const NodeOp
               "' (udpm needs a multicast route: see docs/lcm.md)";
     return r;
   }
-  node->obs_sub_ = node->lcm_->subscribe(kObservationChannel, &PolicyNode::on_observation,
-                                         node.get());
-  node->morph_sub_ = node->lcm_->subscribe(kMorphologyChannel, &PolicyNode::on_morphology,
-                                           node.get());
-  node->action_sub_ = node->lcm_->subscribe(kActionChannel, &PolicyNode::on_action, node.get());
-  if (!node->obs_sub_ || !node->morph_sub_ || !node->action_sub_) {
-    r.error = "LCM subscribe failed";
+  // The largest message worth reading: an observation of max_limbs, an announcement, an action
+  // of another node for a robot this node could serve.
+  const size_t max_message = std::max(
+      {static_cast<size_t>(observation_bytes(options.max_limbs * F)),
+       max_morphology_bytes(std::min(options.max_limbs, kMaxAnnouncedLimbs)),
+       static_cast<size_t>(action_bytes(kMaxAnnouncedLimbs))});
+  PolicyNode* self = node.get();
+  node->input_ = MessageInput::create(
+      node->lcm_, borrowed_lcm ? std::string("lcm://borrowed") : options.lcm_url,
+      {kObservationChannel, kMorphologyChannel, kActionChannel}, max_message,
+      [self](int channel, const uint8_t* data, size_t size) { self->on_message(channel, data, size); },
+      &r.error);
+  if (!node->input_) {
+    r.error = "cannot listen on '" + options.lcm_url + "': " + r.error;
     return r;
   }
   r.node = std::move(node);
@@ -142,17 +126,14 @@ void PolicyNode::stop() {
 
 PolicyNode::~PolicyNode() {
   stop();
-  if (lcm_) {
-    // A borrowed LCM lives on: it must not call back into this node.
-    if (obs_sub_) lcm_->unsubscribe(obs_sub_);
-    if (morph_sub_) lcm_->unsubscribe(morph_sub_);
-    if (action_sub_) lcm_->unsubscribe(action_sub_);
-  }
+  input_.reset();  // unsubscribes first: a borrowed LCM lives on and must not call back into us
 }
 
 void PolicyNode::receive_loop() {
   if (options_.receive_cpu >= 0) pin_this_thread(options_.receive_cpu);
-  while (!stop_.load(std::memory_order_relaxed)) lcm_->handleTimeout(50);
+  pollfd p{input_->fd(), POLLIN, 0};
+  while (!stop_.load(std::memory_order_relaxed))
+    if (::poll(&p, 1, 50) > 0) input_->drain();
 }
 
 void PolicyNode::inference_loop() {
@@ -172,18 +153,18 @@ void PolicyNode::inference_loop() {
   }
 }
 
-void PolicyNode::on_observation(const lcm::ReceiveBuffer* rbuf, const std::string&) {
-  receiver_->on_observation(rbuf->data, rbuf->data_size, monotonic_ns());
+void PolicyNode::on_message(int channel, const uint8_t* data, size_t size) {
+  switch (static_cast<NodeChannel>(channel)) {
+    case kObservations: receiver_->on_observation(data, size, monotonic_ns()); return;
+    case kAnnouncements: receiver_->on_morphology(data, size, monotonic_ns()); return;
+    case kActions: on_action(data, size); return;
+  }
 }
 
-void PolicyNode::on_morphology(const lcm::ReceiveBuffer* rbuf, const std::string&) {
-  receiver_->on_morphology(rbuf->data, rbuf->data_size, monotonic_ns());
-}
-
-void PolicyNode::on_action(const lcm::ReceiveBuffer* rbuf, const std::string&) {
+void PolicyNode::on_action(const uint8_t* data, size_t size) {
   // Our own actions come back too (multicast loopback): only another node id is news. The MAC is
   // checked separately so that a second node is reported whether or not it holds our key.
-  const Drop d = decode_action(rbuf->data, rbuf->data_size, kMaxAnnouncedLimbs, &heard_action_);
+  const Drop d = decode_action(data, size, kMaxAnnouncedLimbs, &heard_action_);
   if (d != Drop::kNone) {
     action_drops_.add(d);
     return;
@@ -191,7 +172,7 @@ void PolicyNode::on_action(const lcm::ReceiveBuffer* rbuf, const std::string&) {
   if (heard_action_.node_id == node_id_) return;
   const MessageKey* key = options_.auth_key.get();
   other_node_authenticated_.store(
-      key && key->verify(static_cast<const uint8_t*>(rbuf->data), rbuf->data_size),
+      key && key->verify(data, size),
       std::memory_order_relaxed);
   other_node_id_.store(heard_action_.node_id, std::memory_order_relaxed);
   other_node_actions_.fetch_add(1, std::memory_order_relaxed);
@@ -209,6 +190,8 @@ NodeStats PolicyNode::stats() const {
   s.other_node_actions = other_node_actions_.load(std::memory_order_relaxed);
   s.other_node_id = other_node_id_.load(std::memory_order_relaxed);
   s.other_node_authenticated = other_node_authenticated_.load(std::memory_order_relaxed);
+  s.input = input_->stats();
+  s.counts_datagrams = input_->counts_datagrams();
   for (int i = 0; i < kDropReasons; ++i) {
     const Drop d = static_cast<Drop>(i);
     s.observation_drops[i] = receiver_->observation_drops().get(d) + inference_->drops().get(d);

@@ -44,9 +44,7 @@ struct SimBridge::Robot {
 
 SimBridge::SimBridge() = default;
 
-SimBridge::~SimBridge() {
-  if (lcm_ && sub_) lcm_->unsubscribe(sub_);
-}
+SimBridge::~SimBridge() = default;
 
 int SimBridge::robots() const { return static_cast<int>(robots_.size()); }
 const Env& SimBridge::env(int robot) const { return *robots_[static_cast<size_t>(robot)]->env; }
@@ -128,16 +126,23 @@ BridgeResult SimBridge::create(const BridgeOptions& options, lcm::LCM* borrowed_
               "' (udpm needs a multicast route: see docs/lcm.md)";
     return r;
   }
-  b->sub_ = b->lcm_->subscribe(node::kActionChannel, &SimBridge::on_action, b.get());
+  SimBridge* self = b.get();
+  b->input_ = node::MessageInput::create(
+      b->lcm_, borrowed_lcm ? std::string("lcm://borrowed") : options.lcm_url,
+      {node::kActionChannel}, static_cast<size_t>(node::action_bytes(b->max_limbs_)),
+      [self](int, const uint8_t* data, size_t size) { self->on_action(data, size); }, &r.error);
+  if (!b->input_) {
+    r.error = "cannot listen on '" + options.lcm_url + "': " + r.error;
+    return r;
+  }
   b->report_.incarnation = b->incarnation_;
   r.bridge = std::move(b);
   return r;
 }
 
-void SimBridge::on_action(const lcm::ReceiveBuffer* rbuf, const std::string&) {
+void SimBridge::on_action(const uint8_t* data, size_t size) {
   const int64_t now = monotonic_ns();
-  const Drop d = node::decode_action(rbuf->data, rbuf->data_size, max_limbs_, &action_,
-                                     options_.auth_key.get());
+  const Drop d = node::decode_action(data, size, max_limbs_, &action_, options_.auth_key.get());
   if (d != Drop::kNone) {
     ++report_.drops[static_cast<int>(d)];
     return;
@@ -205,23 +210,20 @@ bool SimBridge::all_answered() const {
 }
 
 void SimBridge::pump_until(int64_t deadline_ns, bool until_all_answered) {
-  const int fd = lcm_->getFileno();
-  pollfd p{fd, POLLIN, 0};
+  pollfd p{input_->fd(), POLLIN, 0};
   while (!(until_all_answered && all_answered())) {
     const int64_t remaining = deadline_ns - monotonic_ns();
     if (remaining <= 0) break;
     timespec ts{static_cast<time_t>(remaining / 1'000'000'000),
                 static_cast<long>(remaining % 1'000'000'000)};
-    if (ppoll(&p, 1, &ts, nullptr) > 0) lcm_->handle();
+    if (ppoll(&p, 1, &ts, nullptr) > 0) input_->drain();
   }
   drain();
 }
 
 void SimBridge::drain() {
   // What has arrived counts, even if the loop was busy when it came.
-  pollfd p{lcm_->getFileno(), POLLIN, 0};
-  timespec zero{0, 0};
-  while (ppoll(&p, 1, &zero, nullptr) > 0) lcm_->handle();
+  input_->drain();
 }
 
 void SimBridge::close_deadline(Robot& r) {
@@ -296,6 +298,8 @@ BridgeReport SimBridge::run(const std::atomic<bool>* stop) {
   }
   report_.control_steps = k;
   report_.wall_s = static_cast<double>(monotonic_ns() - start) * 1e-9;
+  report_.input = input_->stats();
+  report_.counts_datagrams = input_->counts_datagrams();
   for (auto& r : robots_) report_.robots.push_back(r->report);
   return report_;
 }

@@ -109,6 +109,9 @@ struct ObservationLimits {
 // Sizes in bytes of encoded messages (type hash included).
 int observation_bytes(int n_tokens);
 int action_bytes(int n_limbs);
+// The largest announcement of n_limbs limbs that decode_morphology can accept (names of
+// kMaxNameBytes each).
+size_t max_morphology_bytes(int n_limbs);
 
 // Give a message object the capacity of the largest message accepted, so that decoding into it
 // (or filling it for encode) never allocates again.

@@ -3,8 +3,9 @@
 // action_t, batching every robot whose observation is waiting into one act_batch call.
 //
 // Threads and the allocation/locking boundary:
-//   receive thread   LCM's handle loop (LCM allocates and locks here), decode + checks
-//                    (ObservationReceiver) into a preallocated board slot;
+//   receive thread   on udpm://, our own socket read in batches (UdpmReceiver: every datagram
+//                    counted); on memq://, LCM's handle loop (LCM allocates and locks there);
+//                    decode + checks (ObservationReceiver) into a preallocated board slot;
 //        |  lock-free hand-off: one triple buffer per robot (ObservationBoard), a futex wake-up
 //   inference thread gather every waiting robot -> one act_batch -> encode into preallocated
 //                    buffers (InferenceStep::step: no allocation, lock or system call), then
@@ -15,7 +16,7 @@
 // Ownership: the node owns its threads, its LCM instance (or borrows one, below) and a Session;
 // it keeps the Policy alive. A borrowed LCM (for memq:// tests, where publisher and subscriber
 // must share one instance) must outlive the node, and while the node runs its receive thread is
-// the one calling handle() on it.
+// the one calling handle() on it. An owned LCM on udpm:// only publishes.
 //
 // Cost: create() allocates everything (the session, 3 board buffers per robot, encode buffers).
 // Failure: create() returns an error string (LCM did not start, bad sizes, not an actor);
@@ -36,6 +37,7 @@
 #include "amorph/node/messages.h"
 #include "amorph/node/observation_board.h"
 #include "amorph/node/receiver.h"
+#include "amorph/node/udpm_receiver.h"
 #include "amorph/clock.h"  // monotonic_ns, pin_this_thread
 #include "amorph/policy.h"
 
@@ -74,6 +76,10 @@ struct NodeStats {
   uint64_t observation_drops[kDropReasons] = {};  // by Drop reason (incl. superseded, act_failed)
   uint64_t morphology_drops[kDropReasons] = {};
   uint64_t action_drops[kDropReasons] = {};  // actions heard on the channel that fail the checks
+  // On udpm://: every datagram the node's socket delivered, and what went no further than the
+  // framing (the kernel's drops at the socket included). counts_datagrams is false on memq://.
+  UdpmStats input;
+  bool counts_datagrams = false;
 };
 
 // The memory a node for these options allocates at create() [bytes], and the most it may.
@@ -117,16 +123,13 @@ class PolicyNode {
   PolicyNode() = default;
   void receive_loop();
   void inference_loop();
-  void on_observation(const lcm::ReceiveBuffer* rbuf, const std::string& channel);
-  void on_morphology(const lcm::ReceiveBuffer* rbuf, const std::string& channel);
-  void on_action(const lcm::ReceiveBuffer* rbuf, const std::string& channel);
+  void on_message(int channel, const uint8_t* data, size_t size);
+  void on_action(const uint8_t* data, size_t size);
 
   NodeOptions options_;
   std::unique_ptr<lcm::LCM> owned_lcm_;
   lcm::LCM* lcm_ = nullptr;
-  lcm::Subscription* obs_sub_ = nullptr;
-  lcm::Subscription* morph_sub_ = nullptr;
-  lcm::Subscription* action_sub_ = nullptr;
+  std::unique_ptr<MessageInput> input_;  // the three channels, in kChannels order
   int64_t node_id_ = 0;
   amorph_lcm::action_t heard_action_{};  // decode target for other nodes' actions
   DropCounts action_drops_;
@@ -141,12 +144,6 @@ class PolicyNode {
   bool started_ = false;
   std::atomic<uint64_t> publish_failures_{0};
 };
-
-// Datagrams the kernel dropped at this process's UDP sockets (LCM's udpm receive socket among
-// them) because their receive buffer was full: what a flood costs before any code of ours sees
-// it. Reads /proc/self/fd and /proc/net/udp{,6} (Linux); 0 where they cannot be read. Allocates
-// and does file I/O: for stats, not the hot path.
-uint64_t udp_receive_drops();
 
 // Makes the calling thread SCHED_FIFO at `priority` (1..99; needs root or CAP_SYS_NICE). Threads
 // it creates afterwards inherit the policy (LCM's internal receive thread included), so call it

@@ -41,6 +41,7 @@
 #include <vector>
 
 #include "amorph/node/messages.h"
+#include "amorph/node/udpm_receiver.h"
 #include "amorph/sim/env.h"
 
 namespace lcm {
@@ -99,6 +100,10 @@ struct BridgeReport {
   int64_t incarnation = 0;            // the bridge's, in every observation and announcement
   uint64_t foreign_actions = 0;       // well-formed actions for robot ids not in this bridge
   uint64_t drops[node::kDropReasons] = {};  // actions refused before a robot could be named
+  // On udpm://: every datagram the bridge's socket delivered (the bridge reads the action channel
+  // with a UdpmReceiver); counts_datagrams is false on other providers.
+  node::UdpmStats input;
+  bool counts_datagrams = false;
 };
 
 class SimBridge;
@@ -126,7 +131,7 @@ class SimBridge {
  private:
   struct Robot;
   SimBridge();
-  void on_action(const lcm::ReceiveBuffer* rbuf, const std::string& channel);
+  void on_action(const uint8_t* data, size_t size);
   // Handles LCM until deadline_ns (CLOCK_MONOTONIC), or in lockstep until every robot answered.
   void pump_until(int64_t deadline_ns, bool until_all_answered);
   bool all_answered() const;
@@ -140,7 +145,7 @@ class SimBridge {
   BridgeOptions options_;
   std::unique_ptr<lcm::LCM> owned_lcm_;
   lcm::LCM* lcm_ = nullptr;
-  lcm::Subscription* sub_ = nullptr;
+  std::unique_ptr<node::MessageInput> input_;  // the action channel
   std::vector<std::unique_ptr<Robot>> robots_;
   amorph_lcm::action_t action_{};     // decode target, capacity for the largest robot
   int max_limbs_ = 0;
