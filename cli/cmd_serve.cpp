@@ -10,6 +10,7 @@
 
 #include "amorph/node/policy_node.h"
 #include "args.h"
+#include "auth_key.h"
 #include "commands.h"
 #include "percentiles.h"
 
@@ -177,14 +178,7 @@ int run_serve(int argc, char** argv) {
   }
 
   node::NodeOptions o;
-  if (!args.str("--auth-key").empty()) {
-    node::KeyResult key = node::MessageKey::load_file(args.str("--auth-key"));
-    if (!key.ok()) {
-      std::fprintf(stderr, "amorph serve: %s\n", key.error.c_str());
-      return 1;
-    }
-    o.auth_key = key.key;
-  }
+  if (!load_auth_key(args.str("--auth-key"), "amorph serve", &o.auth_key)) return 1;
   o.lcm_url = args.str("--lcm-url");
   o.max_limbs = static_cast<int>(max_limbs);
   o.max_robots = static_cast<int>(max_robots);

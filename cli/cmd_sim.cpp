@@ -9,6 +9,7 @@
 #include "amorph/node/policy_node.h"
 #include "amorph/sim/bridge.h"
 #include "args.h"
+#include "auth_key.h"
 #include "commands.h"
 #include "json.h"
 #include "percentiles.h"
@@ -91,14 +92,7 @@ int run_sim(int argc, char** argv) {
   if (!(o.policy_timeout_ms >= 0)) return args.usage_error("--policy-timeout-ms must be >= 0");
   if (!(o.announce_period_s > 0)) return args.usage_error("--announce-seconds must be > 0");
 
-  if (!args.str("--auth-key").empty()) {
-    node::KeyResult key = node::MessageKey::load_file(args.str("--auth-key"));
-    if (!key.ok()) {
-      std::fprintf(stderr, "amorph sim: %s\n", key.error.c_str());
-      return 1;
-    }
-    o.auth_key = key.key;
-  }
+  if (!load_auth_key(args.str("--auth-key"), "amorph sim", &o.auth_key)) return 1;
   bool two_nodes = false;
   o.on_warning = [&two_nodes](const std::string& text) {
     two_nodes = true;

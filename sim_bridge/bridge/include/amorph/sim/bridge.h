@@ -24,7 +24,8 @@
 // network. After that long without an answer from its node, a robot takes the next node that
 // answers (a restarted node has a new id).
 //
-// Threads: run() uses the calling thread only (it steps, publishes and handles LCM in one loop;
+// Threads: run() uses the calling thread only (it steps, publishes and reads the action channel
+// in one loop: on udpm:// with a UdpmReceiver, every datagram counted in BridgeReport::input;
 // round-trip times are taken when the loop handles the answer, so while it is stepping other
 // robots an answer waits: the times include that, as a robot's controller would see it). Ownership: the bridge owns its
 // Envs and its LCM instance, or borrows one that must outlive it and on which nobody else calls
