@@ -83,9 +83,13 @@ TEST(Td3Cli, TrainWritesEveryOutputAndEvalReadsThePolicy) {
 
 TEST(Td3Cli, SigintWritesACleanCheckpointThatResumeContinues) {
   const std::string dir = testing::fresh_dir("sigint");
-  // Far more steps than 4 seconds allow: the signal arrives mid-run.
-  auto r = run_command("timeout --preserve-status -s INT 4 " + kAmorph + " train --envs walker_2_main,hopper_3"
-                       " --steps 10000000 --out " + dir + kTiny);
+  // Far more steps than the run gets: the signal arrives mid-run, once the run has written its
+  // first metrics row (a fixed delay is not enough on a loaded machine, where start-up alone can
+  // take seconds), and at the latest after 60 s.
+  auto r = run_command("sh -c '" + kAmorph + " train --envs walker_2_main,hopper_3 --steps 10000000"
+                       " --out " + dir + kTiny + " & pid=$!; for i in $(seq 600); do"
+                       " [ \"$(wc -l < " + dir + "/metrics.csv 2>/dev/null || echo 0)\" -ge 2 ] && break;"
+                       " sleep 0.1; done; kill -INT $pid; wait $pid'");
   ASSERT_EQ(r.status, 130) << r.output;
   TrainConfig c;
   std::string error;
