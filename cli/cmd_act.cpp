@@ -7,6 +7,7 @@
 #include <fstream>
 #include <iostream>
 
+#include "amorph/body_graph.h"
 #include "amorph/session.h"
 #include "args.h"
 #include "commands.h"
@@ -19,9 +20,12 @@ int run_act(int argc, char** argv) {
                  "Run a policy once on one robot's tokens: one limb per input line "
                  "(whitespace-separated numbers, as many as the policy's features per token),\n"
                  "one line per limb out (the policy's outputs for that limb).",
-                 "Lines that are blank or start with '#' are skipped. Exit status 1 on bad input.");
+                 "Lines that are blank or start with '#' are skipped. --parents gives the body's\n"
+                 "graph (parents[i] of limb i, pre-order, -1 for the torso), which graph policies\n"
+                 "need and the transformer checks and ignores. Exit status 1 on bad input.");
   args.option("--policy", "FILE", "the policy file", "", true);
   args.option("--tokens", "FILE|-", "tokens, '-' for stdin", "", true);
+  args.option("--parents", "LIST", "the body graph, e.g. -1,0,1,2,0,4,5 (one per limb)", "");
   if (!args.parse(argc, argv)) return args.exit_code();
 
   LoadResult loaded = Policy::load_file(args.str("--policy"));
@@ -30,6 +34,11 @@ int run_act(int argc, char** argv) {
     return 1;
   }
   const NetworkConfig& c = loaded.policy->config();
+  std::vector<int> parents;
+  if (!args.str("--parents").empty()) {
+    const std::string why = parse_parents(args.str("--parents"), &parents);
+    if (!why.empty()) return args.usage_error("--parents: " + why);
+  }
   TextTokens tokens;
   const std::string source = args.str("--tokens");
   if (source == "-") {
@@ -67,7 +76,15 @@ int run_act(int argc, char** argv) {
     return 1;
   }
   std::vector<float> out(static_cast<size_t>(tokens.limbs) * c.outputs_per_token);
-  ActStatus st = s.session->act(tokens.values.data(), tokens.limbs, out.data());
+  if (!parents.empty() && static_cast<int>(parents.size()) != tokens.limbs) {
+    std::fprintf(stderr, "amorph act: --parents names %zu limbs, the tokens %d\n", parents.size(),
+                 tokens.limbs);
+    return 1;
+  }
+  ActStatus st = parents.empty()
+                     ? s.session->act(tokens.values.data(), tokens.limbs, out.data())
+                     : s.session->act(tokens.values.data(), parents.data(), tokens.limbs,
+                                      out.data());
   if (st != ActStatus::kOk) {
     std::fprintf(stderr, "amorph act: act() failed: %s\n", to_string(st));
     return 1;

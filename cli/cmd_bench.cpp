@@ -6,6 +6,7 @@
 #include <string>
 #include <vector>
 
+#include "amorph/body_graph.h"
 #include "amorph/clock.h"
 #include "amorph/session.h"
 #include "args.h"
@@ -85,6 +86,9 @@ int run_bench(int argc, char** argv) {
   args.option("--cpu", "C", "CPU to pin to (-1: do not pin)", "1");
   args.option("--kernels", "NAME", "kernel set: auto, reference, avx2, avx512", "auto");
   args.flag("--mixed", "one case: R robots cycling through the --limbs list");
+  args.option("--graph", "KIND", "every robot's body graph: line (a chain) or star", "line");
+  args.option("--parents", "LIST",
+              "one body graph for every robot instead (-1,0,1,...; --limbs is then its length)", "");
   args.flag("--interrupts",
             "first spin 1 s on the pinned CPU and report how often and how long the machine "
             "interrupts it (what sets the tail percentiles on a shared or virtual machine)");
@@ -101,6 +105,17 @@ int run_bench(int argc, char** argv) {
   if (robots < 1 || robots > 4096) return args.usage_error("--robots must be in 1..4096");
   if (calls < 1 || calls > 100000000) return args.usage_error("--calls must be in 1..1e8");
   if (warmup < 0) return args.usage_error("--warmup must be >= 0");
+  const std::string graph = args.str("--graph");
+  if (graph != "line" && graph != "star") return args.usage_error("--graph must be line or star");
+  std::vector<int> given_parents;
+  if (!args.str("--parents").empty()) {
+    const std::string why = parse_parents(args.str("--parents"), &given_parents);
+    if (!why.empty()) return args.usage_error("--parents: " + why);
+    if (args.set("--mixed") || limbs_list.size() != 1 ||
+        limbs_list[0] != static_cast<long long>(given_parents.size()))
+      return args.usage_error("--parents needs one --limbs value, its length (" +
+                              std::to_string(given_parents.size()) + "), and no --mixed");
+  }
 
   LoadOptions options;
   if (!kernel_choice(args.str("--kernels"), &options.kernels))
@@ -156,12 +171,20 @@ int run_bench(int argc, char** argv) {
     }
     auto tokens = bench_tokens(static_cast<size_t>(total) * c.features_per_token, 1);
     std::vector<float> actions(static_cast<size_t>(total) * c.outputs_per_token);
+    std::vector<int> parents;  // every robot's graph, one after another
+    for (int n : limbs) {
+      const std::vector<int> p = !given_parents.empty() ? given_parents
+                                 : graph == "star"      ? star_graph(n)
+                                                        : line_graph(n);
+      parents.insert(parents.end(), p.begin(), p.end());
+    }
     const int n_robots = static_cast<int>(limbs.size());
     for (long long i = 0; i < warmup; ++i)
-      s.session->act_batch(tokens.data(), limbs.data(), n_robots, actions.data());
+      s.session->act_batch(tokens.data(), parents.data(), limbs.data(), n_robots, actions.data());
     for (long long i = 0; i < calls; ++i) {
       const double t0 = monotonic_us();
-      ActStatus st = s.session->act_batch(tokens.data(), limbs.data(), n_robots, actions.data());
+      ActStatus st = s.session->act_batch(tokens.data(), parents.data(), limbs.data(), n_robots,
+                                          actions.data());
       times[i] = monotonic_us() - t0;
       if (st != ActStatus::kOk) {
         std::fprintf(stderr, "amorph bench: act failed: %s\n", to_string(st));

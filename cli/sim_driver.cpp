@@ -94,7 +94,7 @@ bool SimDriver::act(const float* tokens, float* actions, std::string* error) {
     for (int i = 0; i < n; ++i) actions[i] = static_cast<float>(action_rng_.uniform(-1.0, 1.0));
     return true;
   }
-  const ActStatus status = session_->act(tokens, n, actions);
+  const ActStatus status = session_->act(tokens, env_->parents().data(), n, actions);
   if (status != ActStatus::kOk) {
     *error = std::string("the policy failed: ") + to_string(status);
     return false;

@@ -4,10 +4,12 @@
 // D = d_model, FF = ff_dim, O = outputs per token, dh = D / heads.
 #include "amorph/session.h"
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstring>
 
+#include "amorph/body_graph.h"
 #include "kernels.h"
 
 namespace amorph {
@@ -105,6 +107,27 @@ size_t Session::attention_floats(const int* limbs, int n_robots) const noexcept 
 ActStatus Session::act(const float* tokens, int n_limbs, float* actions,
                        float* attention) noexcept AMORPH_NONBLOCKING {
   return act_batch(tokens, &n_limbs, 1, actions, attention);
+}
+
+ActStatus Session::act(const float* tokens, const int* parents, int n_limbs, float* actions,
+                       float* attention) noexcept AMORPH_NONBLOCKING {
+  return act_batch(tokens, parents, &n_limbs, 1, actions, attention);
+}
+
+ActStatus Session::act_batch(const float* tokens, const int* parents, const int* limbs,
+                             int n_robots, float* actions,
+                             float* attention) noexcept AMORPH_NONBLOCKING {
+  if (!parents) return ActStatus::kNullArgument;
+  if (!limbs) return ActStatus::kNullArgument;
+  const int robots = std::min(std::max(n_robots, 0), max_robots_);
+  size_t at = 0;
+  for (int r = 0; r < robots; ++r) {
+    if (limbs[r] < 1 || limbs[r] > max_limbs_) break;  // act_batch says which
+    if (!is_preorder_tree(parents + at, limbs[r])) return ActStatus::kBadGraph;
+    at += static_cast<size_t>(limbs[r]);
+  }
+  // The transformer attends every limb to every limb: the graph changes nothing.
+  return act_batch(tokens, limbs, n_robots, actions, attention);
 }
 
 ActStatus Session::act_batch(const float* tokens, const int* limbs, int n_robots, float* actions,

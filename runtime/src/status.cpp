@@ -11,6 +11,7 @@ const char* to_string(ActStatus status) noexcept {
     case ActStatus::kNonFiniteInput: return "non_finite_input";
     case ActStatus::kNonFiniteOutput: return "non_finite_output";
     case ActStatus::kNullArgument: return "null_argument";
+    case ActStatus::kBadGraph: return "bad_graph";
   }
   return "unknown";
 }

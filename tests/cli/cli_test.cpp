@@ -129,6 +129,27 @@ TEST_F(Cli, ActMatchesTheRuntimeFromFileAndStdin) {
   }
 }
 
+// --parents: a valid graph gives the same actions (the transformer ignores it); a list that is
+// not a tree is a usage error, one of another length a failure.
+TEST_F(Cli, ActTakesTheBodyGraphAndChecksIt) {
+  auto tokens = amorph::testing::random_tokens(7, 19, 12);
+  const std::string path = write("walker.txt", token_lines(tokens, 7, 19));
+  const std::string act = kAmorph + " act --policy " + policy_path() + " --tokens " + path;
+  auto plain = run_command(act);
+  ASSERT_EQ(plain.status, 0) << plain.output;
+  auto graph = run_command(act + " --parents -1,0,1,2,0,4,5");
+  ASSERT_EQ(graph.status, 0) << graph.output;
+  EXPECT_EQ(graph.output, plain.output);
+  auto not_tree = run_command(act + " --parents -1,0,3,2,0,4,5");
+  EXPECT_EQ(not_tree.status, 2);
+  EXPECT_NE(not_tree.output.find("--parents: not a tree in pre-order"), std::string::npos)
+      << not_tree.output;
+  auto wrong_length = run_command(act + " --parents -1,0,1");
+  EXPECT_EQ(wrong_length.status, 1);
+  EXPECT_NE(wrong_length.output.find("--parents names 3 limbs, the tokens 7"), std::string::npos)
+      << wrong_length.output;
+}
+
 TEST_F(Cli, ActRefusesBadTokens) {
   auto tokens = amorph::testing::random_tokens(3, 19, 1);
   std::string good = token_lines(tokens, 3, 19);
@@ -194,6 +215,17 @@ TEST_F(Cli, BenchWritesOneJsonLinePerCase) {
   auto bad = run_command(kAmorph + " bench --policy " + policy_path() + " --limbs 3,x");
   EXPECT_EQ(bad.status, 2);
   EXPECT_NE(bad.output.find("--limbs expects comma-separated integers"), std::string::npos);
+  // The body graph: star or a given list; a list that does not fit the cases is refused.
+  const std::string bench = kAmorph + " bench --policy " + policy_path() +
+                            " --calls 20 --warmup 2 --json --cpu -1";
+  EXPECT_EQ(run_command(bench + " --limbs 4 --graph star").status, 0);
+  EXPECT_EQ(run_command(bench + " --limbs 7 --parents -1,0,1,2,0,4,5").status, 0);
+  auto mismatch = run_command(bench + " --limbs 4,7 --parents -1,0,1,2,0,4,5");
+  EXPECT_EQ(mismatch.status, 2);
+  EXPECT_NE(mismatch.output.find("--parents needs one --limbs value, its length (7)"),
+            std::string::npos)
+      << mismatch.output;
+  EXPECT_EQ(run_command(bench + " --limbs 4 --graph ring").status, 2);
 }
 
 }  // namespace

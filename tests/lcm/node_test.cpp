@@ -553,6 +553,28 @@ TEST(InferenceStep, ARobotThePolicyRefusesDoesNotSinkTheBatch) {
   for (int i = 0; i < n; ++i) EXPECT_NE(inf.step->encoded(i).robot_id, 1);
 }
 
+// Each observation reaches the inference step with its robot's announced graph (graph policies
+// need it; the transformer ignores it).
+TEST(ObservationBoard, EveryObservationCarriesItsRobotsAnnouncedGraph) {
+  ObservationBoard board(2, 8, kF);
+  ObservationReceiver receiver(&board, ObservationLimits{kF, 8});
+  auto body = chain_announcement(4, 5, kF, 3);
+  body.parents = {-1, 0, 0, 2, 2};  // not the chain: a torso with two branches
+  body.morphology_hash = morphology_hash(body.limb_names, body.parents, kF);
+  const auto a = amorph::testing::encode_message(body);
+  ASSERT_EQ(receiver.on_morphology(a.data(), a.size(), 1), Drop::kNone);
+  const auto o = amorph::testing::encode_message(
+      observation_of(body, 1, amorph::testing::random_tokens(5, kF, 1)));
+  ASSERT_EQ(receiver.on_observation(o.data(), o.size(), 1), Drop::kNone);
+  const ObservationHeader* h = nullptr;
+  const float* t = nullptr;
+  const int* parents = nullptr;
+  int slot = 0;
+  while (slot < board.slots() && !board.take(slot, &h, &t, &parents)) ++slot;
+  ASSERT_LT(slot, board.slots());
+  EXPECT_EQ(std::vector<int>(parents, parents + h->n_limbs), (std::vector<int>{-1, 0, 0, 2, 2}));
+}
+
 TEST(ObservationBoard, TheNewestWinsAndAnUntakenOneIsSuperseded) {
   ObservationBoard board(2, 4, 3);
   const ObservationHeader* h = nullptr;

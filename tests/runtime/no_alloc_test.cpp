@@ -56,9 +56,19 @@ TEST_P(NoAllocKernels, ActEveryLimbCountAllocatesNothing) {
     EXPECT_EQ(armed.count(), 0) << "act() allocated at n_limbs " << n;
   }
   const int limbs[8] = {40, 1, 7, 13, 4, 20, 9, 32};
+  std::vector<int> parents;  // each robot a chain: the graph overloads too
+  for (int n : limbs)
+    for (int i = 0; i < n; ++i) parents.push_back(i - 1);
   {
     Armed armed;
     ASSERT_EQ(s.session->act_batch(tokens.data(), limbs, 8, actions.data()), ActStatus::kOk);
+    ASSERT_EQ(s.session->act_batch(tokens.data(), parents.data(), limbs, 8, actions.data()),
+              ActStatus::kOk);
+    ASSERT_EQ(s.session->act(tokens.data(), parents.data(), 40, actions.data()), ActStatus::kOk);
+    parents[1] = 5;
+    EXPECT_EQ(s.session->act(tokens.data(), parents.data(), 40, actions.data()),
+              ActStatus::kBadGraph);
+    parents[1] = 0;
     ASSERT_EQ(s.session->act_batch(tokens.data(), limbs, 8, actions.data(), attention.data()),
               ActStatus::kOk);
     EXPECT_EQ(armed.count(), 0) << "act_batch() allocated";

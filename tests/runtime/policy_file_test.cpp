@@ -65,7 +65,9 @@ void patch(std::vector<uint8_t>& b, size_t table, int field, T value, bool resta
   size_t at = field_address(b, table, field);
   ASSERT_NE(at, 0u) << "field " << field << " is not stored";
   std::memcpy(b.data() + at, &value, sizeof(T));
-  if (restamp) ASSERT_TRUE(stamp_file_crc32(b));
+  if (restamp) {
+    ASSERT_TRUE(stamp_file_crc32(b));
+  }
 }
 
 TEST(PolicyFile, RoundTripKeepsEverything) {

@@ -41,6 +41,14 @@ TEST_P(Realtime, ActAndBatchAreNonblocking) {
   const int limbs[6] = {33, 1, 7, 12, 5, 20};
   ASSERT_EQ(s.session->act_batch(tokens.data(), limbs, 6, actions.data(), attention.data()),
             ActStatus::kOk);
+  std::vector<int> parents;  // each robot a star: the graph overload, its check included
+  for (int n : limbs)
+    for (int i = 0; i < n; ++i) parents.push_back(i == 0 ? -1 : 0);
+  ASSERT_EQ(s.session->act_batch(tokens.data(), parents.data(), limbs, 6, actions.data()),
+            ActStatus::kOk);
+  parents[3] = 7;
+  ASSERT_EQ(s.session->act(tokens.data(), parents.data(), 33, actions.data()),
+            ActStatus::kBadGraph);
   tokens[3] = NAN;
   ASSERT_EQ(s.session->act(tokens.data(), 4, actions.data()), ActStatus::kNonFiniteInput);
 }

@@ -1,5 +1,6 @@
 // Session::act against the double-precision reference model, for many configurations and every
 // limb count; batching; attention output; the error codes.
+#include "amorph/body_graph.h"
 #include "amorph/session.h"
 
 #include <gtest/gtest.h>
@@ -197,6 +198,60 @@ TEST(Session, RefusesBadCallsAndLeavesOutputUntouched) {
   EXPECT_TRUE(untouched());
   EXPECT_EQ(s.session->act(tokens.data(), 8, actions.data()), ActStatus::kOk);
   EXPECT_FALSE(untouched());
+}
+
+// The body graph (amorph/body_graph.h): the transformer checks it and ignores it, so every valid
+// graph gives the graph-free call's actions bit for bit; a graph that is not a pre-order tree is
+// refused with the outputs untouched, in act and in act_batch.
+TEST(Session, AGraphIsCheckedAndTheTransformerIgnoresIt) {
+  NetworkConfig c = testing::paper_actor_config();
+  Net net = make_net(c, 3);
+  auto s = Session::create(net.policy, 7, 2);
+  ASSERT_TRUE(s.ok());
+  auto tokens = testing::random_tokens(14, 19, 4);
+  std::vector<float> plain(7), with_graph(7);
+  ASSERT_EQ(s.session->act(tokens.data(), 7, plain.data()), ActStatus::kOk);
+  const std::vector<int> walker = {-1, 0, 1, 2, 0, 4, 5};
+  for (const std::vector<int>& parents : {walker, line_graph(7), star_graph(7)}) {
+    ASSERT_EQ(s.session->act(tokens.data(), parents.data(), 7, with_graph.data()),
+              ActStatus::kOk);
+    EXPECT_EQ(with_graph, plain);
+  }
+  std::vector<float> out(14, 42.0f);
+  for (const std::vector<int>& bad :
+       {std::vector<int>{0, 0, 1, 2, 0, 4, 5}, std::vector<int>{-1, 0, 3, 2, 0, 4, 5},
+        std::vector<int>{-1, 0, 1, -1, 0, 4, 5}, std::vector<int>{-2, 0, 1, 2, 0, 4, 5}}) {
+    EXPECT_EQ(s.session->act(tokens.data(), bad.data(), 7, out.data()), ActStatus::kBadGraph);
+  }
+  EXPECT_EQ(s.session->act(tokens.data(), static_cast<const int*>(nullptr), 7, out.data()),
+            ActStatus::kNullArgument);
+  // A batch of two robots, each graph in its own indices; a bad second graph refuses the call.
+  const int limbs[] = {7, 4};
+  std::vector<int> graphs = walker;
+  for (int p : {-1, 0, 0, 2}) graphs.push_back(p);
+  std::vector<float> batch(11), batch_plain(11);
+  ASSERT_EQ(s.session->act_batch(tokens.data(), limbs, 2, batch_plain.data()), ActStatus::kOk);
+  ASSERT_EQ(s.session->act_batch(tokens.data(), graphs.data(), limbs, 2, batch.data()),
+            ActStatus::kOk);
+  EXPECT_EQ(batch, batch_plain);
+  graphs[7 + 2] = 2;  // the second robot's limb 2 its own parent
+  EXPECT_EQ(s.session->act_batch(tokens.data(), graphs.data(), limbs, 2, out.data()),
+            ActStatus::kBadGraph);
+  for (float a : out) EXPECT_EQ(a, 42.0f);
+}
+
+TEST(BodyGraph, ParsesListsAndRefusesWhatIsNotAPreorderTree) {
+  std::vector<int> p;
+  EXPECT_EQ(parse_parents("-1,0,1,2,0,4,5", &p), "");
+  EXPECT_EQ(p, (std::vector<int>{-1, 0, 1, 2, 0, 4, 5}));
+  EXPECT_EQ(parse_parents("-1", &p), "");
+  EXPECT_EQ(line_graph(4), (std::vector<int>{-1, 0, 1, 2}));
+  EXPECT_EQ(star_graph(4), (std::vector<int>{-1, 0, 0, 0}));
+  for (const char* bad : {"", "0", "-1,1", "-1,0,x", "-1,,0", "-1,0,", "-1, 0", "-1,99999999999",
+                          "-1,0,2", "-2,0"})
+    EXPECT_NE(parse_parents(bad, &p), "") << "'" << bad << "'";
+  EXPECT_FALSE(is_preorder_tree(nullptr, 3));
+  EXPECT_FALSE(is_preorder_tree(p.data(), 0));
 }
 
 TEST(Session, CreateRefusesBadSizes) {

@@ -28,8 +28,11 @@ TEST(Td3Config, EverySettableFieldRoundTripsThroughItsText) {
   TrainConfig b = paper_config();
   b.envs = a.envs;
   b.preset = a.preset;
-  for (const ConfigField& f : config_fields(a))
-    if (f.settable) ASSERT_EQ(set_field(b, f.key, f.value), "") << f.key;
+  for (const ConfigField& f : config_fields(a)) {
+    if (f.settable) {
+      ASSERT_EQ(set_field(b, f.key, f.value), "") << f.key;
+    }
+  }
   EXPECT_TRUE(config_differences(a, b).empty());
   for (const std::string& d : config_differences(a, b)) ADD_FAILURE() << d;
 }

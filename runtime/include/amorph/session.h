@@ -51,6 +51,15 @@ class Session {
   ActStatus act_batch(const float* tokens, const int* limbs, int n_robots, float* actions,
                       float* attention = nullptr) noexcept AMORPH_NONBLOCKING;
 
+  // The same with each robot's body graph: parents has n_limbs entries (act) or sum(limbs), each
+  // robot's in its own limb indices (act_batch); see amorph/body_graph.h. Graph policies need
+  // it; the transformer checks it (kBadGraph when it is not a pre-order tree) and otherwise
+  // ignores it, so its results equal the calls above.
+  ActStatus act(const float* tokens, const int* parents, int n_limbs, float* actions,
+                float* attention = nullptr) noexcept AMORPH_NONBLOCKING;
+  ActStatus act_batch(const float* tokens, const int* parents, const int* limbs, int n_robots,
+                      float* actions, float* attention = nullptr) noexcept AMORPH_NONBLOCKING;
+
   // Floats in the attention output for these robots.
   size_t attention_floats(const int* limbs, int n_robots) const noexcept;
 

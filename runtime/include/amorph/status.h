@@ -17,6 +17,7 @@ enum class ActStatus : int {
   kNonFiniteInput,     // a NaN or infinity among the tokens
   kNonFiniteOutput,    // the network produced a NaN or infinity (finite weights, huge inputs)
   kNullArgument,       // a required pointer was null
+  kBadGraph,           // parents given, but not a pre-order tree (amorph/body_graph.h)
 };
 
 // Why a policy file or a session could not be made.

@@ -58,6 +58,7 @@ InferenceResult InferenceStep::create(std::shared_ptr<const Policy> policy,
   st->tokens_.resize(robots * max_limbs * c.features_per_token);
   st->actions_.resize(robots * max_limbs);
   st->limbs_.resize(robots);
+  st->parents_.resize(robots * max_limbs);
   st->headers_.resize(robots);
   st->failed_.resize(robots);
   reserve_action(&st->message_, board->max_limbs());
@@ -67,7 +68,9 @@ InferenceResult InferenceStep::create(std::shared_ptr<const Policy> policy,
   st->encoded_.resize(robots);
   // One trial call on a resting observation (all zeros, one limb): a policy that cannot answer
   // that, e.g. one whose output overflows, is refused now rather than failing every robot.
-  if (const ActStatus trial = st->session_->act(st->tokens_.data(), 1, st->actions_.data());
+  st->parents_[0] = -1;  // a one-limb robot: the torso alone
+  if (const ActStatus trial = st->session_->act(st->tokens_.data(), st->parents_.data(), 1,
+                                                st->actions_.data());
       trial != ActStatus::kOk) {
     r.error = std::string("a trial act() on a zero observation failed (") + to_string(trial) +
               "): the policy cannot answer robots";
@@ -84,9 +87,12 @@ int InferenceStep::step() noexcept {
   for (int s = 0; s < board_->slots(); ++s) {
     const ObservationHeader* h = nullptr;
     const float* tokens = nullptr;
-    if (!board_->take(s, &h, &tokens)) continue;
+    const int* parents = nullptr;
+    if (!board_->take(s, &h, &tokens, &parents)) continue;
     std::memcpy(tokens_.data() + limbs_total * F, tokens,
                 static_cast<size_t>(h->n_limbs) * F * sizeof(float));
+    std::memcpy(parents_.data() + limbs_total, parents,
+                static_cast<size_t>(h->n_limbs) * sizeof(int));
     headers_[n] = *h;
     limbs_[n] = h->n_limbs;
     limbs_total += static_cast<size_t>(h->n_limbs);
@@ -95,14 +101,15 @@ int InferenceStep::step() noexcept {
   if (n == 0) return 0;
 
   const int64_t t0 = monotonic_ns();
-  ActStatus st = session_->act_batch(tokens_.data(), limbs_.data(), n, actions_.data());
+  ActStatus st =
+      session_->act_batch(tokens_.data(), parents_.data(), limbs_.data(), n, actions_.data());
   std::memset(failed_.data(), 0, static_cast<size_t>(n));
   if (st != ActStatus::kOk) {
     // One robot's tokens made the network overflow (finite but huge inputs): answer the others.
     size_t at = 0;
     for (int r = 0; r < n; ++r) {
-      if (session_->act(tokens_.data() + at * F, limbs_[r], actions_.data() + at) !=
-          ActStatus::kOk) {
+      if (session_->act(tokens_.data() + at * F, parents_.data() + at, limbs_[r],
+                        actions_.data() + at) != ActStatus::kOk) {
         failed_[r] = 1;
         drops_.add(Drop::kActFailed);
       }

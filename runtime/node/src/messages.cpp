@@ -9,6 +9,8 @@
 #include <cmath>
 #include <cstring>
 
+#include "amorph/body_graph.h"
+
 namespace amorph::node {
 namespace {
 
@@ -228,9 +230,8 @@ Drop decode_morphology(const void* data, size_t size, morphology_t* out,
   if (!names_ok || out->features_per_limb < 1 || out->incarnation == 0) return Drop::kBadMorphology;
   for (const std::string& s : out->limb_names)
     if (std::memchr(s.data(), 0, s.size())) return Drop::kBadMorphology;
-  if (out->parents[0] != -1) return Drop::kBadMorphology;
-  for (int32_t i = 1; i < n_limbs; ++i)
-    if (out->parents[i] < 0 || out->parents[i] >= i) return Drop::kBadMorphology;
+  static_assert(sizeof(int) == sizeof(int32_t));
+  if (!is_preorder_tree(out->parents.data(), n_limbs)) return Drop::kBadMorphology;
   try {
     if (morphology_hash(out->limb_names, out->parents, out->features_per_limb) !=
         out->morphology_hash)

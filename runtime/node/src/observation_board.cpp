@@ -21,7 +21,8 @@ ObservationBoard::ObservationBoard(int slots, int max_limbs, int features_per_li
       features_(features_per_limb),
       state_(new Slot[static_cast<size_t>(slots)]),
       headers_(static_cast<size_t>(slots) * 3),
-      tokens_(static_cast<size_t>(slots) * 3 * max_limbs * features_per_limb, 0.0f) {}
+      tokens_(static_cast<size_t>(slots) * 3 * max_limbs * features_per_limb, 0.0f),
+      parents_(static_cast<size_t>(slots) * 3 * max_limbs, -1) {}
 
 ObservationBoard::~ObservationBoard() = default;
 
@@ -34,6 +35,10 @@ float* ObservationBoard::back_tokens(int slot) noexcept {
          buffer_index(slot, state_[slot].back) * static_cast<size_t>(max_limbs_) * features_;
 }
 
+int* ObservationBoard::back_parents(int slot) noexcept {
+  return parents_.data() + buffer_index(slot, state_[slot].back) * static_cast<size_t>(max_limbs_);
+}
+
 bool ObservationBoard::publish(int slot) noexcept {
   Slot& s = state_[slot];
   const uint8_t previous = s.middle.exchange(s.back | kFresh, std::memory_order_acq_rel);
@@ -43,8 +48,8 @@ bool ObservationBoard::publish(int slot) noexcept {
   return (previous & kFresh) != 0;
 }
 
-bool ObservationBoard::take(int slot, const ObservationHeader** header,
-                            const float** tokens) noexcept {
+bool ObservationBoard::take(int slot, const ObservationHeader** header, const float** tokens,
+                            const int** parents) noexcept {
   Slot& s = state_[slot];
   if (!(s.middle.load(std::memory_order_relaxed) & kFresh)) return false;
   const uint8_t previous = s.middle.exchange(s.front, std::memory_order_acq_rel);
@@ -52,6 +57,7 @@ bool ObservationBoard::take(int slot, const ObservationHeader** header,
   const size_t b = buffer_index(slot, s.front);
   *header = &headers_[b];
   *tokens = tokens_.data() + b * static_cast<size_t>(max_limbs_) * features_;
+  if (parents) *parents = parents_.data() + b * static_cast<size_t>(max_limbs_);
   return true;
 }
 

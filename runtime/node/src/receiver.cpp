@@ -4,6 +4,7 @@
 #include <array>
 #include <cstring>
 #include <limits>
+#include <vector>
 
 namespace amorph::node {
 namespace {
@@ -18,6 +19,7 @@ struct ObservationReceiver::Robot {
   int left_next = 0;
   int64_t morphology_hash = 0;
   int32_t n_limbs = 0, features = 0;
+  std::vector<int> parents;                   // the announced graph (capacity max_limbs)
   int64_t claimed_ns = 0;
   bool has_sequence = false;
   int64_t last_sequence = 0;
@@ -43,6 +45,8 @@ ObservationReceiver::ObservationReceiver(ObservationBoard* board, const Observat
       key_(key),
       robots_(new Robot[static_cast<size_t>(board->slots())]) {
   reserve_observation(&observation_, limits.max_limbs * limits.features_per_limb);
+  for (int s = 0; s < board->slots(); ++s)
+    robots_[s].parents.reserve(static_cast<size_t>(limits.max_limbs));
   (void)amorph_lcm::morphology_t::getHash();
 }
 
@@ -108,6 +112,7 @@ Drop ObservationReceiver::on_observation(const void* data, size_t size, int64_t 
   h->morphology_hash = o.morphology_hash;
   h->received_ns = now_ns;
   std::memcpy(board_->back_tokens(slot), o.tokens.data(), o.tokens.size() * sizeof(float));
+  std::memcpy(board_->back_parents(slot), r.parents.data(), r.parents.size() * sizeof(int));
   if (board_->publish(slot)) observation_drops_.add(Drop::kSuperseded);
   accepted_.fetch_add(1, std::memory_order_relaxed);
   return Drop::kNone;
@@ -164,6 +169,7 @@ Drop ObservationReceiver::on_morphology(const void* data, size_t size, int64_t n
     restarts_.fetch_add(1, std::memory_order_relaxed);
   }
   r.morphology_hash = m.morphology_hash;
+  r.parents.assign(m.parents.begin(), m.parents.end());  // within capacity: n_limbs <= max_limbs
   r.n_limbs = m.n_limbs;
   r.features = m.features_per_limb;
   announced_.fetch_add(1, std::memory_order_relaxed);

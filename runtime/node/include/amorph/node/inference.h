@@ -100,6 +100,7 @@ class InferenceStep {
   std::vector<float> tokens_;            // (sum(limbs) x F)
   std::vector<float> actions_;           // (sum(limbs))
   std::vector<int> limbs_;               // (robots)
+  std::vector<int> parents_;             // (sum(limbs)): each robot's announced graph
   std::vector<ObservationHeader> headers_;
   std::vector<uint8_t> failed_;          // (robots) 1: act refused this robot
   amorph_lcm::action_t message_{};        // capacity max_limbs

@@ -11,8 +11,9 @@
 // atomic exchange each. The consumer always gets the newest observation of a robot; an older one
 // it had not taken yet is superseded (publish() says so, and the node counts it).
 //
-// Ownership and cost: the constructor allocates 3 x slots x (max_limbs x F) floats; nothing after
-// that allocates. A taken observation stays valid until the consumer's next take() of that slot.
+// Ownership and cost: the constructor allocates 3 x slots x (max_limbs x F) floats and as many
+// parents as limbs (each observation travels with its robot's body graph); nothing after that
+// allocates. A taken observation stays valid until the consumer's next take() of that slot.
 //
 // Thread model: exactly one producer thread (back_*, publish, wake) and one consumer thread
 // (take, wait) at a time. Anyone may call epoch().
@@ -48,17 +49,20 @@ class ObservationBoard {
   int max_limbs() const { return max_limbs_; }
   int features_per_limb() const { return features_; }
 
-  // Producer: the buffer to fill for `slot`: its header and its tokens (max_limbs x F).
+  // Producer: the buffer to fill for `slot`: its header, its tokens (max_limbs x F) and its
+  // robot's parents (max_limbs).
   ObservationHeader* back_header(int slot) noexcept;
   float* back_tokens(int slot) noexcept;
+  int* back_parents(int slot) noexcept;
   // Producer: makes the back buffer of `slot` its newest observation and wakes the consumer.
   // Returns true when that replaced an observation the consumer had not taken (superseded).
   bool publish(int slot) noexcept;
 
-  // Consumer: if `slot` holds an observation not taken yet, takes it and returns true; *header
-  // and *tokens (n_limbs x F) then stay valid until the next take() of this slot.
-  bool take(int slot, const ObservationHeader** header,
-            const float** tokens) noexcept AMORPH_NONBLOCKING;
+  // Consumer: if `slot` holds an observation not taken yet, takes it and returns true; *header,
+  // *tokens (n_limbs x F) and *parents (n_limbs, if asked for) then stay valid until the next
+  // take() of this slot.
+  bool take(int slot, const ObservationHeader** header, const float** tokens,
+            const int** parents = nullptr) noexcept AMORPH_NONBLOCKING;
 
   // A counter that every publish() and wake() increments. The consumer reads it before looking
   // at the slots and, if it found nothing, blocks in wait() until it has moved on: no lost
@@ -77,6 +81,7 @@ class ObservationBoard {
   std::unique_ptr<Slot[]> state_;
   std::vector<ObservationHeader> headers_;  // (slots x 3)
   std::vector<float> tokens_;               // (slots x 3 x max_limbs x F)
+  std::vector<int> parents_;                // (slots x 3 x max_limbs)
   alignas(64) std::atomic<uint32_t> epoch_{0};
 };
 

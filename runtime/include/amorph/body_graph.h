@@ -1,0 +1,62 @@
+// A robot's body graph, as amorph passes it everywhere (Session::act with parents, the policy
+// node from morphology_t, `amorph act --parents`): parents[i] is limb i's parent, the limbs in
+// pre-order with the torso first, so parents[0] == -1 and 0 <= parents[i] < i for every i > 0.
+// Graph policies pass messages along it; the transformer attends every limb to every limb and
+// only checks it. Header-only, no allocation: usable on the hot path.
+#pragma once
+
+#include <string>
+#include <vector>
+
+namespace amorph {
+
+// True when parents[0..n) is such a tree (n >= 1).
+inline bool is_preorder_tree(const int* parents, int n) noexcept {
+  if (!parents || n < 1 || parents[0] != -1) return false;
+  for (int i = 1; i < n; ++i)
+    if (parents[i] < 0 || parents[i] >= i) return false;
+  return true;
+}
+
+// The graphs a policy can be trained and run on, built from n limbs: the chain 0-1-2-... (line)
+// and every limb a child of the torso (star). Allocates.
+inline std::vector<int> line_graph(int n) {
+  std::vector<int> p(static_cast<size_t>(n));
+  for (int i = 0; i < n; ++i) p[static_cast<size_t>(i)] = i - 1;
+  return p;
+}
+inline std::vector<int> star_graph(int n) {
+  std::vector<int> p(static_cast<size_t>(n), 0);
+  if (n > 0) p[0] = -1;
+  return p;
+}
+
+// "-1,0,1,2,0,4,5" (comma-separated integers, no spaces) into parents; "" on success, else what
+// is wrong (not an integer, over 4096 limbs, or not a pre-order tree). Allocates; for command
+// lines and files.
+inline std::string parse_parents(const std::string& text, std::vector<int>* parents) {
+  parents->clear();
+  size_t at = 0;
+  while (at <= text.size()) {
+    size_t comma = text.find(',', at);
+    if (comma == std::string::npos) comma = text.size();
+    const std::string item = text.substr(at, comma - at);
+    // An optional minus and at most 9 digits: an int, no spaces, no overflow.
+    const size_t digits_at = !item.empty() && item[0] == '-' ? 1 : 0;
+    bool integer = item.size() > digits_at && item.size() - digits_at <= 9;
+    for (size_t i = digits_at; integer && i < item.size(); ++i)
+      integer = item[i] >= '0' && item[i] <= '9';
+    if (!integer)
+      return "parent " + std::to_string(parents->size()) + " ('" + item.substr(0, 16) +
+             "') is not an integer";
+    const int v = std::stoi(item);
+    if (parents->size() >= 4096) return "more than 4096 limbs";
+    parents->push_back(v);
+    at = comma + 1;
+  }
+  if (!is_preorder_tree(parents->data(), static_cast<int>(parents->size())))
+    return "not a tree in pre-order (parents[0] must be -1 and 0 <= parents[i] < i)";
+  return "";
+}
+
+}  // namespace amorph
