@@ -8,9 +8,17 @@ add_library(amorph_runtime STATIC
   src/policy_writer.cpp
   src/session.cpp
   src/status.cpp)
-target_include_directories(amorph_runtime PUBLIC include)
-target_link_libraries(amorph_runtime PUBLIC flatbuffers::flatbuffers Eigen3::Eigen PRIVATE amorph_policy_fbs)
-set_target_properties(amorph_runtime PROPERTIES POSITION_INDEPENDENT_CODE ON)
+target_include_directories(amorph_runtime PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+                                                 $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_compile_features(amorph_runtime PUBLIC cxx_std_20)  # std::span in policy.h
+# flatbuffers, Eigen and the generated policy header are used inside only: an installed
+# amorph::runtime does not ask its users for them (in this tree, Eigen stays available to the
+# parts that map the runtime's buffers with it).
+target_link_libraries(amorph_runtime PUBLIC $<BUILD_INTERFACE:flatbuffers::flatbuffers>
+                      $<BUILD_INTERFACE:Eigen3::Eigen>
+                      PRIVATE $<BUILD_INTERFACE:amorph_policy_fbs>)
+set_target_properties(amorph_runtime PROPERTIES POSITION_INDEPENDENT_CODE ON EXPORT_NAME runtime)
+add_library(amorph::runtime ALIAS amorph_runtime)  # the same name in this tree and installed
 
 # The SIMD kernel sets (x86-64). Only these two files get ISA flags, so the rest of the library
 # runs on any x86-64; avx2_kernels() / avx512_kernels() check the CPU before handing a set out.

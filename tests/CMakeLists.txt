@@ -40,3 +40,11 @@ endforeach()
 if(AMORPH_FUZZ)
   add_subdirectory(fuzz)
 endif()
+
+# amorph as an installed package (label install): cmake --install into a temporary prefix, then a
+# user's project against it with find_package and with pkg-config (tests/install/).
+add_test(NAME Install.ConsumersBuildAgainstTheInstalledPackage
+         COMMAND ${PROJECT_SOURCE_DIR}/tests/install/install_test.sh ${PROJECT_BINARY_DIR}
+                 ${PROJECT_SOURCE_DIR}/policies/walkers_small.amorph)
+set_tests_properties(Install.ConsumersBuildAgainstTheInstalledPackage PROPERTIES
+                     LABELS install TIMEOUT 600)

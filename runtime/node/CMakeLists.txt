@@ -14,8 +14,11 @@ add_library(amorph_node STATIC
   src/udpm_receiver.cpp
   src/inference.cpp
   src/policy_node.cpp)
-target_include_directories(amorph_node PUBLIC include)
+target_include_directories(amorph_node PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+                                              $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_include_directories(amorph_node PRIVATE ${SODIUM_INCLUDE_DIR})
 target_link_libraries(amorph_node PUBLIC amorph_runtime amorph_lcm_types lcm::lcm Threads::Threads
                       PRIVATE ${SODIUM_LIBRARY})
 target_compile_options(amorph_node PRIVATE -Werror=switch)  # a Drop reason without a name
+set_target_properties(amorph_node PROPERTIES EXPORT_NAME node)
+add_library(amorph::node ALIAS amorph_node)
