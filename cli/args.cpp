@@ -138,15 +138,21 @@ bool ArgParser::parse(int argc, char** argv) {
   return true;
 }
 
-bool ArgParser::has(const std::string& name) const {
+const ArgParser::Option& ArgParser::declared(const std::string& name) const {
   const Option* o = find(name);
-  return o && o->given;
+  if (!o) {
+    std::fprintf(stderr, "%s: internal error: option %s read but never declared\n",
+                 command_.c_str(), name.c_str());
+    std::abort();
+  }
+  return *o;
 }
 
+bool ArgParser::has(const std::string& name) const { return declared(name).given; }
+
 std::string ArgParser::str(const std::string& name) const {
-  const Option* o = find(name);
-  if (!o) return "";
-  return o->given ? o->value : o->default_value;
+  const Option& o = declared(name);
+  return o.given ? o.value : o.default_value;
 }
 
 std::string ArgParser::positional_value(size_t i) const {

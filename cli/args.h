@@ -24,6 +24,8 @@ class ArgParser {
   bool parse(int argc, char** argv);
   int exit_code() const { return exit_code_; }
 
+  // Reading an option that was never declared is a bug in the command, not bad input: it
+  // aborts with the option's name (a typo must not read as an empty value).
   bool has(const std::string& name) const;  // given on the command line (or a flag set)
   std::string str(const std::string& name) const;
   // Typed reads; a malformed value prints a usage error and sets failed().
@@ -52,6 +54,7 @@ class ArgParser {
   };
   const Option* find(const std::string& name) const;
   Option* find(const std::string& name);
+  const Option& declared(const std::string& name) const;  // find, or abort
 
   std::string command_, summary_, details_;
   std::vector<Option> options_;

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cstdio>
 #include <fstream>
+#include <iostream>
 
 #include "commands.h"
 #include "json.h"
@@ -38,7 +39,7 @@ int run_rollout(int argc, char** argv) {
       "units (m, rad, m/s, rad/s).");
   add_sim_options(args, /*random_flag=*/true);
   args.option("--steps", "K", "steps to run", "1000");
-  args.option("--dump", "FILE.jsonl", "write every reset and step as JSON lines");
+  args.option("--dump", "FILE.jsonl", "write every reset and step as JSON lines ('-': stdout)");
   args.flag("--json", "print the summary as one JSON line");
   if (!args.parse(argc, argv)) return args.exit_code();
   const long long steps = args.integer("--steps");
@@ -55,28 +56,35 @@ int run_rollout(int argc, char** argv) {
     return 1;
   }
   sim::Env& env = driver->env();
-  std::ofstream dump;
+  // --dump -: standard output, as '-' means everywhere.
+  std::ofstream dump_file;
+  std::ostream* dump = nullptr;
   if (args.has("--dump")) {
-    dump.open(args.str("--dump"));
-    if (!dump) {
-      std::fprintf(stderr, "amorph rollout: cannot write '%s'\n", args.str("--dump").c_str());
-      return 1;
+    if (args.str("--dump") == "-") {
+      dump = &std::cout;
+    } else {
+      dump_file.open(args.str("--dump"));
+      if (!dump_file) {
+        std::fprintf(stderr, "amorph rollout: cannot write '%s'\n", args.str("--dump").c_str());
+        return 1;
+      }
+      dump = &dump_file;
     }
   }
   std::vector<float> tokens(static_cast<size_t>(env.limbs()) * env.features_per_limb());
   Json j;
   long lines = 0;
   auto on_reset = [&](int episode) {
-    if (!dump.is_open()) return;
+    if (!dump) return;
     j.clear();
     j.begin_object().field("reset", true).field("episode", episode);
     state_fields(j, env, tokens);
     j.end_object();
-    dump << j.str() << '\n';
+    *dump << j.str() << '\n';
     ++lines;
   };
   auto on_step = [&](long step, int episode, const sim::StepResult& r, const float* actions) {
-    if (!dump.is_open()) return;
+    if (!dump) return;
     j.clear();
     j.begin_object().field("step", static_cast<long long>(step)).field("episode", episode);
     j.field("t", env.episode_steps());
@@ -86,7 +94,7 @@ int run_rollout(int argc, char** argv) {
     j.field("status", to_string(r.status));
     state_fields(j, env, tokens);
     j.end_object();
-    dump << j.str() << '\n';
+    *dump << j.str() << '\n';
     ++lines;
   };
   EpisodeStats stats;
@@ -94,13 +102,17 @@ int run_rollout(int argc, char** argv) {
     std::fprintf(stderr, "amorph rollout: %s\n", error.c_str());
     return 1;
   }
-  if (dump.is_open()) {
-    dump.close();
-    if (!dump) {
+  if (dump) {
+    dump->flush();
+    if (dump_file.is_open()) dump_file.close();
+    if (!*dump) {
       std::fprintf(stderr, "amorph rollout: writing '%s' failed\n", args.str("--dump").c_str());
       return 1;
     }
   }
+  // With the dump on standard output the summary goes to standard error, so that stdout stays
+  // one JSON line per step.
+  FILE* out = dump == &std::cout ? stderr : stdout;
 
   double sum = 0, lo = 0, hi = 0;
   for (size_t i = 0; i < stats.returns.size(); ++i) {
@@ -118,27 +130,27 @@ int run_rollout(int argc, char** argv) {
     j.key("returns").array(stats.returns).key("lengths").array(stats.lengths);
     j.field("mean_return", mean).field("unfinished_return", stats.current_return);
     j.field("unfinished_steps", stats.current_steps).end_object();
-    std::printf("%s\n", j.str().c_str());
+    std::fprintf(out, "%s\n", j.str().c_str());
     return 0;
   }
-  std::printf("rollout %s: %lld steps of %.3g s, seed %llu, actions %s\n",
+  std::fprintf(out, "rollout %s: %lld steps of %.3g s, seed %llu, actions %s\n",
               env.morphology().name.c_str(), steps, env.dt(),
               static_cast<unsigned long long>(driver->seed()), driver->actor_description().c_str());
-  std::printf("episodes finished: %d (terminated %d, truncated %d", stats.finished,
+  std::fprintf(out, "episodes finished: %d (terminated %d, truncated %d", stats.finished,
               stats.terminated, stats.truncated);
-  if (stats.unstable) std::printf(", unstable %d", stats.unstable);
-  std::printf(")\n");
+  if (stats.unstable) std::fprintf(out, ", unstable %d", stats.unstable);
+  std::fprintf(out, ")\n");
   if (!stats.returns.empty()) {
-    std::printf("returns: mean %.2f, min %.2f, max %.2f  [", mean, lo, hi);
+    std::fprintf(out, "returns: mean %.2f, min %.2f, max %.2f  [", mean, lo, hi);
     for (size_t i = 0; i < stats.returns.size() && i < 20; ++i)
-      std::printf(i ? " %.1f" : "%.1f", stats.returns[i]);
-    std::printf(stats.returns.size() > 20 ? " ...]\n" : "]\n");
+      std::fprintf(out, i ? " %.1f" : "%.1f", stats.returns[i]);
+    std::fprintf(out, stats.returns.size() > 20 ? " ...]\n" : "]\n");
   }
   if (stats.current_steps)
-    std::printf("unfinished episode: %d steps, return %.2f\n", stats.current_steps,
+    std::fprintf(out, "unfinished episode: %d steps, return %.2f\n", stats.current_steps,
                 stats.current_return);
   if (args.has("--dump"))
-    std::printf("wrote %ld lines to %s\n", lines, args.str("--dump").c_str());
+    std::fprintf(out, "wrote %ld lines to %s\n", lines, args.str("--dump").c_str());
   return 0;
 }
 

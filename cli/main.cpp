@@ -42,6 +42,36 @@ const Command kCommands[] = {
 #endif
 };
 
+// The commands of the parts this build left out, and the option that builds them: so that a
+// robot's build answers "not in this build" rather than "unknown command".
+struct AbsentCommand {
+  const char* name;
+  const char* part;
+};
+const AbsentCommand kAbsentCommands[] = {
+#ifndef AMORPH_HAVE_LCM
+    {"serve", "the LCM policy node (-DAMORPH_BUILD_LCM=ON)"},
+    {"keygen", "the LCM policy node (-DAMORPH_BUILD_LCM=ON)"},
+#endif
+#ifndef AMORPH_HAVE_BRIDGE
+    {"sim", "the sim bridge (-DAMORPH_BUILD_SIM=ON -DAMORPH_BUILD_LCM=ON)"},
+#endif
+#ifndef AMORPH_HAVE_MORPHOLOGY
+    {"morphologies", "sim_bridge (-DAMORPH_BUILD_SIM=ON)"},
+    {"xml", "sim_bridge (-DAMORPH_BUILD_SIM=ON)"},
+#endif
+#ifndef AMORPH_HAVE_SIM_ENV
+    {"rollout", "sim_bridge (-DAMORPH_BUILD_SIM=ON)"},
+    {"render", "sim_bridge (-DAMORPH_BUILD_SIM=ON)"},
+#endif
+#ifndef AMORPH_HAVE_TRAINER
+    {"train", "the trainer (-DAMORPH_BUILD_SIM=ON -DAMORPH_BUILD_TRAINER=ON)"},
+    {"eval", "the trainer (-DAMORPH_BUILD_SIM=ON -DAMORPH_BUILD_TRAINER=ON)"},
+    {"curves", "the trainer (-DAMORPH_BUILD_SIM=ON -DAMORPH_BUILD_TRAINER=ON)"},
+#endif
+    {nullptr, nullptr},
+};
+
 void print_usage(FILE* out) {
   std::fprintf(out,
                "amorph %s: one transformer policy for robots of any body.\n\n"
@@ -55,6 +85,13 @@ void print_usage(FILE* out) {
 
 int main(int argc, char** argv) {
   using namespace amorph::cli;
+  // `amorph help CMD` is `amorph CMD --help`.
+  char help_flag[] = "--help";
+  char* help_argv[] = {argv[0], argc >= 3 ? argv[2] : nullptr, help_flag, nullptr};
+  if (argc >= 3 && !std::strcmp(argv[1], "help")) {
+    argv = help_argv;
+    argc = 3;
+  }
   if (argc < 2 || !std::strcmp(argv[1], "help") || !std::strcmp(argv[1], "--help") ||
       !std::strcmp(argv[1], "-h")) {
     print_usage(stdout);
@@ -66,6 +103,11 @@ int main(int argc, char** argv) {
   }
   for (const Command& c : kCommands)
     if (!std::strcmp(argv[1], c.name)) return c.run(argc - 1, argv + 1);
+  for (const AbsentCommand* a = kAbsentCommands; a->name; ++a)
+    if (!std::strcmp(argv[1], a->name)) {
+      std::fprintf(stderr, "amorph: '%s' is not in this build: it needs %s\n", a->name, a->part);
+      return 2;
+    }
   std::fprintf(stderr, "amorph: unknown command '%s'\n\n", argv[1]);
   print_usage(stderr);
   return 2;

@@ -74,6 +74,9 @@ TEST_F(Cli, HelpForTheProgramAndEverySubcommand) {
     auto help = run_command(kAmorph + " " + name + " --help");
     EXPECT_EQ(help.status, 0) << name << ": " << help.output;
     EXPECT_NE(help.output.find("usage: amorph " + name), std::string::npos) << help.output;
+    auto help_cmd = run_command(kAmorph + " help " + name);  // the same, as git and cargo do
+    EXPECT_EQ(help_cmd.status, 0) << name;
+    EXPECT_EQ(help_cmd.output, help.output) << name;
     auto bogus = run_command(kAmorph + " " + name + " --no-such-option");
     EXPECT_EQ(bogus.status, 2) << name;
     EXPECT_NE(bogus.output.find("unknown option '--no-such-option'"), std::string::npos)

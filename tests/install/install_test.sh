@@ -2,7 +2,8 @@
 # amorph as an installed package: `cmake --install` into a fresh prefix, then a user's project
 # (tests/install/consumer) built against it with find_package(amorph) and, separately, with
 # pkg-config only; the installed libraries must give the installed `amorph act`'s actions. Last,
-# amorph as a subproject of a user's project (tests/install/parent): nothing may leak into it.
+# amorph as a subproject of a user's project (tests/install/parent): nothing may leak into it,
+# and that reduced build's `amorph` names the commands it left out.
 #   tests/install/install_test.sh BUILD_DIR POLICY
 set -euo pipefail
 build=$1 policy=$2
@@ -48,5 +49,15 @@ cmake -S "$here/parent" -B "$tmp/parent" -DAMORPH_SOURCE_DIR="$here/../.." >/dev
 cmake --build "$tmp/parent" --target act_once -j "$(nproc)" >/dev/null
 "$tmp/parent/act_once" "$policy" 7 >"$tmp/sub.txt"
 diff "$tmp/cli.txt" "$tmp/sub.txt" || { echo "subproject consumer: other actions"; exit 1; }
+# That build is a robot's (no MuJoCo, no LCM): its amorph says what it left out.
+cmake --build "$tmp/parent" --target amorph -j "$(nproc)" >/dev/null
+for cmd in sim serve train; do
+  set +e
+  msg=$("$tmp/parent/amorph/cli/amorph" "$cmd" 2>&1)
+  status=$?
+  set -e
+  [[ $status == 2 && $msg == *"'$cmd' is not in this build: it needs"* ]] ||
+    { echo "reduced build, amorph $cmd: status $status: $msg"; exit 1; }
+done
 echo "installed package: find_package and pkg-config consumers agree with amorph act;" \
      "as a subproject nothing leaks"

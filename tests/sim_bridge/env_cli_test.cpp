@@ -98,9 +98,13 @@ TEST(EnvCli, RolloutDumpIsValidAndDeterministic) {
   EXPECT_EQ(read_file(dump), read_file(again));
   EXPECT_NE(r2.output.find("\"episodes\":" + std::to_string(episodes - 1)), std::string::npos)
       << r2.output;  // the last reset's episode is unfinished
-  auto r3 = run_command(kAmorph + " rollout --env walker_7_main --random --steps 400 --seed 4 "
-                                  "--dump " + again);
+  auto r3 = run_command("(" + kAmorph + " rollout --env walker_7_main --random --steps 400 "
+                                        "--seed 3 --dump - 2>/dev/null)");
   ASSERT_EQ(r3.status, 0) << r3.output;
+  EXPECT_EQ(r3.output, read_file(dump)) << "--dump - writes the same lines to stdout, nothing else";
+  auto r4 = run_command(kAmorph + " rollout --env walker_7_main --random --steps 400 --seed 4 "
+                                  "--dump " + again);
+  ASSERT_EQ(r4.status, 0) << r4.output;
   EXPECT_NE(read_file(dump), read_file(again));
 }
 

@@ -15,9 +15,14 @@ namespace {
 
 using Kind = ConfigField::Kind;
 
+// The shortest text that reads back as exactly v ("0.1", not "0.10000000000000001"): what
+// people write, and still exact for config.json and resume.
 std::string real_text(double v) {
   char buf[40];
-  std::snprintf(buf, sizeof buf, "%.17g", v);
+  for (int digits = 1; digits <= 17; ++digits) {
+    std::snprintf(buf, sizeof buf, "%.*g", digits, v);
+    if (std::strtod(buf, nullptr) == v) break;
+  }
   return buf;
 }
 
