@@ -10,6 +10,14 @@ Actor files apply tanh (times --max-action); --critic files output the raw per-l
 A checkpoint of the whole policy (keys "actor.encoder.weight", "critic1....") works too: a single
 common prefix is stripped, or pick one with --prefix.
 
+--verify checks the result: it runs the model in PyTorch and the written file in `amorph act`
+(--amorph, default build/cli/amorph or amorph on PATH) on the same random tokens for several limb
+counts, and fails, writing nothing, when they differ by more than 1e-4. The PyTorch side is the
+saved module itself when the file holds one (torch.save(model)): then a wrong --heads is caught,
+since the module knows its own. A bare state_dict does not say its head count, so it is run in
+the reference module (tools/python/amorpheus_torch.py) built with --heads: that checks the
+conversion of every tensor and option, not the head count.
+
 Needs Debian's python3-torch and python3-flatbuffers, and flatc (flatbuffers-compiler) to
 generate the schema's Python module. Run with /usr/bin/python3.
 """
@@ -18,6 +26,7 @@ import datetime
 import math
 import os
 import re
+import shutil
 import struct
 import subprocess
 import sys
@@ -236,18 +245,25 @@ def stamp_file_crc32(buf):
 
 
 def load_state_dict(path):
+    return load_model(path)[0]
+
+
+def load_model(path):
+    """(state_dict, the saved nn.Module or None)."""
     import torch
     try:
         obj = torch.load(path, map_location="cpu")
     except Exception as e:  # torch raises many kinds here
         raise ConversionError("cannot load '%s' with torch.load: %s" % (path, e))
+    module = None
     if isinstance(obj, torch.nn.Module):
+        module = obj
         obj = obj.state_dict()
     if isinstance(obj, dict) and "state_dict" in obj and isinstance(obj["state_dict"], dict):
         obj = obj["state_dict"]
     if not isinstance(obj, dict):
         raise ConversionError("'%s' holds a %s, not a state_dict" % (path, type(obj).__name__))
-    return obj
+    return obj, module
 
 
 def convert(state, heads, critic=False, pre_norm=False, max_action=1.0, prefix=None,
@@ -265,6 +281,81 @@ def convert(state, heads, critic=False, pre_norm=False, max_action=1.0, prefix=N
     return serialize(cfg, tensors, metadata, load_schema_module())
 
 
+VERIFY_LIMBS = (1, 4, 9)
+VERIFY_TOLERANCE = 1e-4
+
+
+def find_amorph(given):
+    """The amorph program for --verify: --amorph, else the build tree's, else the one on PATH."""
+    for path in (given, os.path.join(HERE, "..", "build", "cli", "amorph"), shutil.which("amorph")):
+        if path and os.path.isfile(path) and os.access(path, os.X_OK):
+            return path
+    raise ConversionError("--verify needs the amorph program: build it, or give --amorph PATH")
+
+
+def saved_transformer(module, full_state, state):
+    """The submodule of a saved module whose parameters are `state` (the converted model)."""
+    prefixes = {k[:-len("encoder.weight")] for k in full_state
+                if k.endswith("encoder.weight") and "transformer_encoder" not in k
+                and k[:-len("encoder.weight")] + "encoder.weight" in full_state}
+    for prefix in sorted(prefixes):
+        if all(full_state.get(prefix + k) is v for k, v in state.items()):
+            sub = module
+            for part in [p for p in prefix.split(".") if p]:
+                sub = getattr(sub, part, None)
+                if sub is None:
+                    break
+            if sub is not None:
+                return sub
+    return None
+
+
+def verify(state, heads, critic, pre_norm, max_action, prefix, policy_path, amorph, module=None):
+    """Largest |PyTorch - amorph act| over random tokens of VERIFY_LIMBS limb counts."""
+    import torch
+    import amorpheus_torch
+
+    full_state = state
+    state = strip_prefix(state, prefix)
+    cfg, _ = build_tensors(state, heads)
+    model = saved_transformer(module, full_state, state) if module is not None else None
+    if model is None:
+        model = amorpheus_torch.TransformerModel(
+            cfg["features"], cfg["outputs"], d_model=cfg["d_model"], heads=heads,
+            ff_dim=cfg["ff_dim"], layers=cfg["layers"], final_norm=cfg["final_norm"],
+            condition_decoder=cfg["condition_decoder"], norm_first=pre_norm)
+        try:
+            model.load_state_dict({k: v.float() for k, v in state.items()})
+        except RuntimeError as e:
+            raise ConversionError("--verify: the state_dict does not fit the reference module: %s"
+                                  % e)
+    model.eval()
+    rng = np.random.default_rng(0)
+    worst = 0.0
+    for limbs in VERIFY_LIMBS:
+        tokens = rng.standard_normal((limbs, cfg["features"])).astype(np.float32)
+        try:
+            with torch.no_grad():
+                want = model(torch.from_numpy(tokens)[:, None, :])[:, 0, :].numpy()
+        except Exception as e:  # a saved module of another shape or signature
+            raise ConversionError("--verify: running the PyTorch model failed: %s" % e)
+        if not critic:
+            want = max_action * np.tanh(want)
+        text = "\n".join(" ".join("%.9g" % v for v in row) for row in tokens) + "\n"
+        run = subprocess.run([amorph, "act", "--policy", policy_path, "--tokens", "-"],
+                             input=text.encode(), capture_output=True)
+        if run.returncode != 0:
+            raise ConversionError("--verify: amorph act failed: " +
+                                  run.stderr.decode(errors="replace").strip())
+        got = np.array([[float(v) for v in line.split()]
+                        for line in run.stdout.decode().splitlines() if line.strip()])
+        if got.shape != want.shape:
+            raise ConversionError("--verify: amorph act gave %s values, PyTorch %s"
+                                  % (got.shape, want.shape))
+        worst = max(worst, float(np.max(np.abs(got - want))))
+    return worst
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -279,9 +370,13 @@ def main(argv=None):
     ap.add_argument("--token-layout", help="token contract name (default from the size)")
     ap.add_argument("--trained-on", default="", help="comma-separated morphology names")
     ap.add_argument("--training-steps", type=int, default=0)
+    ap.add_argument("--verify", action="store_true",
+                    help="run PyTorch and amorph on the same tokens; fail on a mismatch")
+    ap.add_argument("--amorph", metavar="PATH", help="the amorph program for --verify")
     args = ap.parse_args(argv)
     try:
-        data = convert(load_state_dict(args.state_dict), args.heads, critic=args.critic,
+        state, module = load_model(args.state_dict)
+        data = convert(state, args.heads, critic=args.critic,
                        pre_norm=args.pre_norm, max_action=args.max_action, prefix=args.prefix,
                        token_layout=args.token_layout,
                        trained_on=[s for s in args.trained_on.split(",") if s],
@@ -293,6 +388,22 @@ def main(argv=None):
     tmp = args.out + ".tmp"
     with open(tmp, "wb") as f:
         f.write(data)
+    if args.verify:
+        try:
+            worst = verify(state, args.heads, args.critic, args.pre_norm, args.max_action,
+                           args.prefix, tmp, find_amorph(args.amorph), module)
+        except ConversionError as e:
+            os.remove(tmp)
+            print("torch_to_amorph: " + str(e), file=sys.stderr)
+            return 1
+        if not worst <= VERIFY_TOLERANCE:
+            os.remove(tmp)
+            print("torch_to_amorph: --verify: amorph and PyTorch differ by %.3g (over %g) on "
+                  "random tokens of %s limbs: not written (a wrong --heads or --pre-norm?)"
+                  % (worst, VERIFY_TOLERANCE, "/".join(map(str, VERIFY_LIMBS))), file=sys.stderr)
+            return 1
+        print("verified: amorph and PyTorch agree to %.2g on random tokens of %s limbs"
+              % (worst, "/".join(map(str, VERIFY_LIMBS))))
     os.replace(tmp, args.out)
     print("wrote %s (%d bytes)" % (args.out, len(data)))
     return 0

@@ -17,6 +17,7 @@ namespace amorph {
 namespace {
 
 const std::string kRoot = AMORPH_SOURCE_DIR;
+const std::string kAmorph = AMORPH_BINARY;
 
 using testing::CommandResult;
 using testing::run_command;
@@ -103,6 +104,36 @@ TEST(TorchConverter, RefusesWhatItCannotConvert) {
   ASSERT_TRUE(r.ok()) << r.message;
   EXPECT_EQ(r.policy->config().output_squash, OutputSquash::kIdentity);
   EXPECT_EQ(r.policy->metadata().role, "critic");
+}
+
+// --verify runs the model in PyTorch and the result in `amorph act`. A saved module (here the
+// reference's Actor, 4 heads) knows its head count: a wrong --heads fails and writes nothing. A
+// bare state_dict is checked against the reference module built with --heads.
+TEST(TorchConverter, VerifyCatchesAWrongHeadCount) {
+  const std::string dir = ::testing::TempDir() + "/torch_verify";
+  CommandResult made = run_command(
+      "mkdir -p " + dir + " && /usr/bin/python3 -c \"import sys, torch; sys.path.insert(0, '" +
+      kRoot + "/tools/python'); import amorpheus_torch; torch.manual_seed(3); "
+      "m = amorpheus_torch.Actor(19, d_model=32, heads=4, ff_dim=64, layers=2); "
+      "torch.save(m, '" + dir + "/actor.pt'); torch.save(m.actor.state_dict(), '" + dir +
+      "/state.pt')\"");
+  ASSERT_EQ(made.status, 0) << made.output;
+  const std::string conv = "/usr/bin/python3 " + kRoot + "/tools/torch_to_amorph.py --verify "
+                           "--amorph " + kAmorph + " --state-dict " + dir;
+  CommandResult right = run_command(conv + "/actor.pt --heads 4 --out " + dir + "/right.amorph");
+  ASSERT_EQ(right.status, 0) << right.output;
+  EXPECT_NE(right.output.find("verified: amorph and PyTorch agree"), std::string::npos)
+      << right.output;
+  EXPECT_TRUE(Policy::load_file(dir + "/right.amorph").ok());
+  CommandResult wrong = run_command(conv + "/actor.pt --heads 2 --out " + dir + "/wrong.amorph");
+  EXPECT_EQ(wrong.status, 1) << wrong.output;
+  EXPECT_NE(wrong.output.find("--verify: amorph and PyTorch differ by"), std::string::npos)
+      << wrong.output;
+  EXPECT_FALSE(std::ifstream(dir + "/wrong.amorph").good()) << "a failed check left a file";
+  EXPECT_FALSE(std::ifstream(dir + "/wrong.amorph.tmp").good());
+  CommandResult bare = run_command(conv + "/state.pt --heads 4 --out " + dir + "/bare.amorph");
+  EXPECT_EQ(bare.status, 0) << bare.output;
+  EXPECT_NE(bare.output.find("verified"), std::string::npos) << bare.output;
 }
 
 }  // namespace
