@@ -136,6 +136,8 @@ int run_serve(int argc, char** argv) {
   args.option("--receive-cpu", "C", "pin the receive thread to CPU C (-1: do not pin)", "-1");
   args.option("--rt-priority", "P", "run every thread SCHED_FIFO at P (1..99, root; 0: do not)",
               "0");
+  args.option("--channel-prefix", "P",
+              "prefix of the three channel names (P + AMORPH_OBS, ...), to share a network", "");
   args.option("--auth-key", "FILE",
               "take only messages signed with this key, sign every action (amorph keygen FILE)",
               "");
@@ -179,6 +181,9 @@ int run_serve(int argc, char** argv) {
 
   node::NodeOptions o;
   if (!load_auth_key(args.str("--auth-key"), "amorph serve", &o.auth_key)) return 1;
+  o.channel_prefix = args.str("--channel-prefix");
+  if (const std::string why = node::Channels::check_prefix(o.channel_prefix); !why.empty())
+    return args.usage_error("--channel-prefix: " + why);
   o.lcm_url = args.str("--lcm-url");
   o.max_limbs = static_cast<int>(max_limbs);
   o.max_robots = static_cast<int>(max_robots);
@@ -195,9 +200,11 @@ int run_serve(int argc, char** argv) {
   const NetworkConfig& c = loaded.policy->config();
   std::fprintf(stderr,
                "amorph serve: %s (%s kernels, %d features per limb) for up to %lld robots of up to "
-               "%lld limbs on %s%s (node %016llx)\n",
+               "%lld limbs on %s%s%s%s (node %016llx)\n",
                args.str("--policy").c_str(), loaded.policy->kernel_name(), c.features_per_token,
                max_robots, max_limbs, o.lcm_url.c_str(),
+               o.channel_prefix.empty() ? "" : ", channels ", o.channel_prefix.empty() ? ""
+                   : (o.channel_prefix + "AMORPH_*").c_str(),
                o.auth_key ? ", authenticated" : "", static_cast<unsigned long long>(n.node_id()));
   std::fflush(stderr);
 

@@ -67,6 +67,8 @@ int run_sim(int argc, char** argv) {
   args.option("--announce-seconds", "S", "seconds between morphology announcements", "1");
   args.option("--cpu", "C", "pin the loop to CPU C (-1: do not pin)", "-1");
   args.option("--rt-priority", "P", "run SCHED_FIFO at P (1..99, root; 0: do not)", "0");
+  args.option("--channel-prefix", "P",
+              "prefix of the three channel names (P + AMORPH_OBS, ...), to share a network", "");
   args.option("--auth-key", "FILE",
               "sign every message and take only signed actions (amorph keygen FILE)", "");
   args.flag("--lockstep", "wait for every answer instead of the wall clock");
@@ -93,6 +95,9 @@ int run_sim(int argc, char** argv) {
   if (!(o.announce_period_s > 0)) return args.usage_error("--announce-seconds must be > 0");
 
   if (!load_auth_key(args.str("--auth-key"), "amorph sim", &o.auth_key)) return 1;
+  o.channel_prefix = args.str("--channel-prefix");
+  if (const std::string why = node::Channels::check_prefix(o.channel_prefix); !why.empty())
+    return args.usage_error("--channel-prefix: " + why);
   bool two_nodes = false;
   o.on_warning = [&two_nodes](const std::string& text) {
     two_nodes = true;

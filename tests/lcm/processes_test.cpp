@@ -407,6 +407,36 @@ TEST_F(Processes, AuthenticatedControlTakesOnlyMessagesUnderTheSharedKey) {
   EXPECT_EQ(err.find("WARNING"), std::string::npos) << err;
 }
 
+// --channel-prefix: two fleets share one network without hearing each other.
+TEST_F(Processes, ChannelPrefixesKeepFleetsApart) {
+  ChildProcess serve;
+  start_serve(serve, {"--channel-prefix", "ARM_"});
+  wait_until_started(serve);
+  EXPECT_NE(serve.err().find("channels ARM_AMORPH_*"), std::string::npos) << serve.err();
+  {
+    ChildProcess sim;
+    start_sim(sim, {"--envs", "hopper_3", "--rate", "100", "--seconds", "0.5", "--lockstep",
+                    "--policy-timeout-ms", "2000", "--channel-prefix", "ARM_"});
+    ASSERT_EQ(sim.wait(30000ms), 0) << sim.err();
+    const auto robots = parse_sim_json(sim.out());
+    ASSERT_EQ(robots.size(), 1u);
+    EXPECT_EQ(robots[0].answered, 50);
+  }
+  {
+    ChildProcess sim;  // the plain channel names: another fleet, nobody serves it
+    start_sim(sim, {"--envs", "hopper_3", "--rate", "100", "--seconds", "0.3"});
+    EXPECT_EQ(sim.wait(30000ms), 1) << sim.err();
+  }
+  {
+    ChildProcess sim;
+    start_sim(sim, {"--envs", "hopper_3", "--channel-prefix", "arm-1"});
+    EXPECT_EQ(sim.wait(30000ms), 2);
+    EXPECT_NE(sim.err().find("letters, digits and '_' only"), std::string::npos) << sim.err();
+  }
+  serve.signal(SIGTERM);
+  EXPECT_EQ(serve.wait(3000ms), 0);
+}
+
 TEST_F(Processes, SimWithNoNodeAnsweringSaysSoAndFails) {
   ChildProcess sim;
   start_sim(sim, {"--envs", "hopper_3,walker_2_main", "--rate", "100", "--seconds", "0.3"});

@@ -78,6 +78,23 @@ bool mac_ok(const void* data, size_t size, const MessageKey* key) {
 
 }  // namespace
 
+std::string Channels::check_prefix(const std::string& prefix) {
+  if (prefix.size() > kMaxChannelPrefix)
+    return "a channel prefix has at most " + std::to_string(kMaxChannelPrefix) + " characters";
+  for (char c : prefix)
+    if (!((c >= 'A' && c <= 'Z') || (c >= 'a' && c <= 'z') || (c >= '0' && c <= '9') || c == '_'))
+      return "a channel prefix is letters, digits and '_' only";
+  return "";
+}
+
+Channels Channels::with_prefix(const std::string& prefix) {
+  Channels c;
+  c.observations = prefix + kObservationChannel;
+  c.actions = prefix + kActionChannel;
+  c.announcements = prefix + kMorphologyChannel;
+  return c;
+}
+
 const char* to_string(Drop drop) noexcept {
   switch (drop) {
     case Drop::kNone: return "none";

@@ -43,6 +43,10 @@ NodeResult PolicyNode::create(std::shared_ptr<const Policy> policy, const NodeOp
     r.error = "no policy";
     return r;
   }
+  if (const std::string why = Channels::check_prefix(options.channel_prefix); !why.empty()) {
+    r.error = why;
+    return r;
+  }
   if (options.max_limbs < 1 || options.max_robots < 1) {
     r.error = "max_limbs and max_robots must be >= 1";
     return r;
@@ -66,6 +70,7 @@ NodeResult PolicyNode::create(std::shared_ptr<const Policy> policy, const NodeOp
   }
   std::unique_ptr<PolicyNode> node(new PolicyNode());
   node->options_ = options;
+  node->channels_ = Channels::with_prefix(options.channel_prefix);
   node->node_id_ = new_run_id();
   const MessageKey* key = options.auth_key.get();
   node->board_ = std::make_unique<ObservationBoard>(options.max_robots, options.max_limbs, F);
@@ -99,7 +104,8 @@ NodeResult PolicyNode::create(std::shared_ptr<const Policy> policy, const NodeOp
   PolicyNode* self = node.get();
   node->input_ = MessageInput::create(
       node->lcm_, borrowed_lcm ? std::string("lcm://borrowed") : options.lcm_url,
-      {kObservationChannel, kMorphologyChannel, kActionChannel}, max_message,
+      {node->channels_.observations, node->channels_.announcements, node->channels_.actions},
+      max_message,
       [self](int channel, const uint8_t* data, size_t size) { self->on_message(channel, data, size); },
       &r.error);
   if (!node->input_) {
@@ -147,7 +153,7 @@ void PolicyNode::inference_loop() {
     }
     for (int i = 0; i < n; ++i) {
       const EncodedAction& a = inference_->encoded(i);
-      if (lcm_->publish(kActionChannel, a.data, static_cast<unsigned>(a.size)) != 0)
+      if (lcm_->publish(channels_.actions, a.data, static_cast<unsigned>(a.size)) != 0)
         publish_failures_.fetch_add(1, std::memory_order_relaxed);
     }
   }

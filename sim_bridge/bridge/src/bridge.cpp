@@ -60,8 +60,13 @@ BridgeResult SimBridge::create(const BridgeOptions& options, lcm::LCM* borrowed_
     r.error = "rate_hz and announce_period_s must be > 0, seconds and policy_timeout_ms >= 0";
     return r;
   }
+  if (const std::string why = node::Channels::check_prefix(options.channel_prefix); !why.empty()) {
+    r.error = why;
+    return r;
+  }
   std::unique_ptr<SimBridge> b(new SimBridge());
   b->options_ = options;
+  b->channels_ = node::Channels::with_prefix(options.channel_prefix);
   b->incarnation_ = node::new_run_id();
   const node::MessageKey* key = options.auth_key.get();
   for (size_t i = 0; i < options.envs.size(); ++i) {
@@ -129,7 +134,7 @@ BridgeResult SimBridge::create(const BridgeOptions& options, lcm::LCM* borrowed_
   SimBridge* self = b.get();
   b->input_ = node::MessageInput::create(
       b->lcm_, borrowed_lcm ? std::string("lcm://borrowed") : options.lcm_url,
-      {node::kActionChannel}, static_cast<size_t>(node::action_bytes(b->max_limbs_)),
+      {b->channels_.actions}, static_cast<size_t>(node::action_bytes(b->max_limbs_)),
       [self](int, const uint8_t* data, size_t size) { self->on_action(data, size); }, &r.error);
   if (!b->input_) {
     r.error = "cannot listen on '" + options.lcm_url + "': " + r.error;
@@ -232,7 +237,7 @@ void SimBridge::close_deadline(Robot& r) {
 
 void SimBridge::announce() {
   for (auto& r : robots_)
-    lcm_->publish(node::kMorphologyChannel, r->announcement_wire.data(),
+    lcm_->publish(channels_.announcements, r->announcement_wire.data(),
                   static_cast<unsigned>(r->announcement_wire.size()));
 }
 
@@ -275,7 +280,7 @@ BridgeReport SimBridge::run(const std::atomic<bool>* stop) {
       s.sequence = k;
       s.answered = false;
       s.sent_ns = monotonic_ns();
-      lcm_->publish(node::kObservationChannel, r->observation_wire.data(),
+      lcm_->publish(channels_.observations, r->observation_wire.data(),
                     static_cast<unsigned>(r->observation_bytes));
       ++r->report.steps;
     }

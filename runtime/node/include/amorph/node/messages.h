@@ -41,6 +41,19 @@ inline constexpr const char* kObservationChannel = "AMORPH_OBS";
 inline constexpr const char* kActionChannel = "AMORPH_ACT";
 inline constexpr const char* kMorphologyChannel = "AMORPH_MORPH";
 
+// The three channels with an optional prefix ("ARM_" gives ARM_AMORPH_OBS, ...), so that
+// separate fleets, or a recording and a live run, can share one LCM network (`--channel-prefix`
+// on serve and sim). A prefix is at most kMaxChannelPrefix characters of [A-Za-z0-9_].
+inline constexpr size_t kMaxChannelPrefix = 32;
+struct Channels {
+  std::string observations = kObservationChannel;
+  std::string actions = kActionChannel;
+  std::string announcements = kMorphologyChannel;
+  // "" when the prefix is usable, else what is wrong with it.
+  static std::string check_prefix(const std::string& prefix);
+  static Channels with_prefix(const std::string& prefix);  // the prefix must pass check_prefix
+};
+
 // Announcements larger than this are refused whatever the receiver's limits.
 inline constexpr int kMaxAnnouncedLimbs = 1024;
 inline constexpr int kMaxNameBytes = 255;

@@ -59,6 +59,7 @@ struct NodeOptions {
   // Authenticated control: with a key every message in and out carries a MAC (auth.h); without
   // one the mac fields are ignored and sent as zeros.
   std::shared_ptr<const MessageKey> auth_key;
+  std::string channel_prefix;            // Channels::with_prefix; "" for the plain names
 };
 
 // Counters since start; every field is read from relaxed atomics (a consistent-enough view).
@@ -129,7 +130,8 @@ class PolicyNode {
   NodeOptions options_;
   std::unique_ptr<lcm::LCM> owned_lcm_;
   lcm::LCM* lcm_ = nullptr;
-  std::unique_ptr<MessageInput> input_;  // the three channels, in kChannels order
+  std::unique_ptr<MessageInput> input_;  // the three channels, in NodeChannel order
+  Channels channels_;
   int64_t node_id_ = 0;
   amorph_lcm::action_t heard_action_{};  // decode target for other nodes' actions
   DropCounts action_drops_;

@@ -73,6 +73,7 @@ struct BridgeOptions {
   // Called from run()'s thread when something needs a person's attention (a second node); may be
   // empty. Not on the control path: at most once per robot and node.
   std::function<void(const std::string&)> on_warning;
+  std::string channel_prefix;         // node::Channels::with_prefix; "" for the plain names
 };
 
 struct RobotReport {
@@ -147,6 +148,7 @@ class SimBridge {
   std::unique_ptr<lcm::LCM> owned_lcm_;
   lcm::LCM* lcm_ = nullptr;
   std::unique_ptr<node::MessageInput> input_;  // the action channel
+  node::Channels channels_;
   std::vector<std::unique_ptr<Robot>> robots_;
   amorph_lcm::action_t action_{};     // decode target, capacity for the largest robot
   int max_limbs_ = 0;
