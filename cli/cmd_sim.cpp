@@ -54,6 +54,8 @@ int run_sim(int argc, char** argv) {
       "(steps, deadline_misses, miss_rate, rtt_p50/p99/p999/max_us). SIGINT/SIGTERM end the run\n"
       "early with a summary (exit status 130). Exit status 1 when a robot got no answer at all, or\n"
       "when two policy nodes answered one robot (a WARNING on stderr names them).\n"
+      "Every second a progress line on stderr (steps, misses so far, the last second's round\n"
+      "trips); --quiet leaves it out.\n"
       "--auth-key FILE: every observation and announcement carries a MAC under the shared key\n"
       "and only actions with a valid MAC are taken (docs/lcm.md, Authenticated control).\n"
       "Use udpm only with ttl=0 inside a network namespace (docs/lcm.md).");
@@ -73,6 +75,7 @@ int run_sim(int argc, char** argv) {
               "sign every message and take only signed actions (amorph keygen FILE)", "");
   args.flag("--lockstep", "wait for every answer instead of the wall clock");
   args.flag("--json", "the summary as one JSON object on stdout");
+  args.flag("--quiet", "no progress line on stderr every second");
   if (!args.parse(argc, argv)) return args.exit_code();
   sim::BridgeOptions o;
   o.envs = args.string_list("--envs");
@@ -98,6 +101,18 @@ int run_sim(int argc, char** argv) {
   o.channel_prefix = args.str("--channel-prefix");
   if (const std::string why = node::Channels::check_prefix(o.channel_prefix); !why.empty())
     return args.usage_error("--channel-prefix: " + why);
+  if (!args.set("--quiet")) {
+    o.on_progress = [](const sim::BridgeProgress& p) {
+      std::fprintf(stderr,
+                   "amorph sim: %.0f s | step %lld of %lld | misses %.2f %% | rtt p50 %.0f us "
+                   "p99 %.0f us (last second, %lld answers)\n",
+                   p.wall_s, static_cast<long long>(p.control_steps),
+                   static_cast<long long>(p.planned_steps),
+                   p.steps ? 100.0 * static_cast<double>(p.deadline_misses) / p.steps : 0.0,
+                   p.rtt_p50_us, p.rtt_p99_us, static_cast<long long>(p.answers_in_period));
+      std::fflush(stderr);
+    };
+  }
   bool two_nodes = false;
   o.on_warning = [&two_nodes](const std::string& text) {
     two_nodes = true;

@@ -271,16 +271,20 @@ TEST_F(Processes, SimJsonAgainstServeWithSeveralBodies) {
   }
   {
     // Real time at 200 Hz: the summary adds up; most steps are answered in time even on a
-    // loaded 2-core machine (the benchmark, not this test, measures how many).
+    // loaded 2-core machine (the benchmark, not this test, measures how many). A 2.5 s run
+    // prints two progress lines on stderr.
     ChildProcess sim;
-    start_sim(sim, {"--envs", joined(kBodies), "--rate", "200", "--seconds", "1"});
+    start_sim(sim, {"--envs", joined(kBodies), "--rate", "200", "--seconds", "2.5"});
     ASSERT_EQ(sim.wait(60000ms), 0) << sim.err();
+    EXPECT_NE(sim.err().find("amorph sim: 1 s | step "), std::string::npos) << sim.err();
+    EXPECT_NE(sim.err().find("amorph sim: 2 s | step "), std::string::npos) << sim.err();
+    EXPECT_NE(sim.err().find(" of 500 | misses "), std::string::npos) << sim.err();
     const auto robots = parse_sim_json(sim.out());
     ASSERT_EQ(robots.size(), kBodies.size()) << sim.out();
     for (const SimRobot& r : robots) {
-      EXPECT_EQ(r.steps, 200) << r.env;
+      EXPECT_EQ(r.steps, 500) << r.env;
       EXPECT_EQ(r.answered + r.misses, r.steps) << r.env;
-      EXPECT_GE(r.answered, 100) << r.env;
+      EXPECT_GE(r.answered, 250) << r.env;
     }
   }
   serve.signal(SIGTERM);

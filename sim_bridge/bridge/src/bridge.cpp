@@ -252,6 +252,12 @@ BridgeReport SimBridge::run(const std::atomic<bool>* stop) {
   announce();
   const int64_t start = monotonic_ns();
   int64_t t0 = start, next_announce = start + announce_ns;
+  const int64_t progress_ns =
+      options_.on_progress && options_.progress_period_s > 0
+          ? std::llround(options_.progress_period_s * 1e9) : 0;
+  int64_t next_progress = start + progress_ns;
+  std::vector<size_t> progress_from(robots_.size(), 0);  // each robot's rtt samples reported
+  std::vector<double> period_rtt;
   int64_t k = 0;
   for (; k < steps; ++k) {
     if (stop && stop->load(std::memory_order_relaxed)) break;
@@ -288,6 +294,34 @@ BridgeReport SimBridge::run(const std::atomic<bool>* stop) {
     if (now >= next_announce) {
       announce();
       next_announce = now + announce_ns;
+    }
+    if (progress_ns > 0 && now >= next_progress) {
+      BridgeProgress p;
+      p.control_steps = k + 1;
+      p.planned_steps = steps;
+      p.wall_s = static_cast<double>(now - start) * 1e-9;
+      period_rtt.clear();
+      for (size_t i = 0; i < robots_.size(); ++i) {
+        const RobotReport& rr = robots_[i]->report;
+        p.steps += rr.steps;
+        p.deadline_misses += rr.deadline_misses;
+        period_rtt.insert(period_rtt.end(), rr.rtt_us.begin() + progress_from[i], rr.rtt_us.end());
+        progress_from[i] = rr.rtt_us.size();
+      }
+      p.answers_in_period = static_cast<int64_t>(period_rtt.size());
+      if (!period_rtt.empty()) {
+        auto at = [&](double q) {
+          const size_t i = std::min(period_rtt.size() - 1,
+                                    static_cast<size_t>(q * static_cast<double>(period_rtt.size())));
+          std::nth_element(period_rtt.begin(), period_rtt.begin() + static_cast<long>(i),
+                           period_rtt.end());
+          return period_rtt[i];
+        };
+        p.rtt_p50_us = at(0.5);
+        p.rtt_p99_us = at(0.99);
+      }
+      options_.on_progress(p);
+      next_progress = now + progress_ns;
     }
     if (options_.lockstep) {
       pump_until(now + timeout_ns, true);

@@ -30,7 +30,8 @@
 // robots an answer waits: the times include that, as a robot's controller would see it). Ownership: the bridge owns its
 // Envs and its LCM instance, or borrows one that must outlive it and on which nobody else calls
 // handle() during run(). Cost: create() compiles every MJCF (milliseconds per robot, allocates);
-// run() allocates only to record round-trip samples (reserved up front for the run's length).
+// run() allocates only to record round-trip samples (reserved up front for the run's length)
+// and, with on_progress, once per progress period for its report.
 // Failure: create() returns an error naming the morphology or the LCM URL at fault.
 #pragma once
 
@@ -56,6 +57,8 @@ namespace amorph::sim {
 // A robot whose node has not answered for this long takes answers from another node.
 inline constexpr int64_t kNodeSwitchAfterNs = 500'000'000;
 
+struct BridgeProgress;
+
 struct BridgeOptions {
   std::vector<std::string> envs;      // morphology names or MJCF paths: one robot each
   double rate_hz = 500;               // control steps per second of wall time
@@ -74,6 +77,20 @@ struct BridgeOptions {
   // empty. Not on the control path: at most once per robot and node.
   std::function<void(const std::string&)> on_warning;
   std::string channel_prefix;         // node::Channels::with_prefix; "" for the plain names
+  // Called from run()'s thread every progress_period_s of wall time (not at all when empty or
+  // the period is 0), between two control steps: what a person watching wants to see. It
+  // allocates a little (percentiles over the period); keep it off for the tightest loops.
+  std::function<void(const BridgeProgress&)> on_progress;
+  double progress_period_s = 1.0;
+};
+
+// The run so far, for BridgeOptions::on_progress.
+struct BridgeProgress {
+  int64_t control_steps = 0, planned_steps = 0;
+  double wall_s = 0;
+  int64_t steps = 0, deadline_misses = 0;   // every robot, since the start
+  double rtt_p50_us = 0, rtt_p99_us = 0;    // over the answers of the last period (0: none)
+  int64_t answers_in_period = 0;
 };
 
 struct RobotReport {
