@@ -117,8 +117,7 @@ ActStatus Session::act(const float* tokens, const int* parents, int n_limbs, flo
 ActStatus Session::act_batch(const float* tokens, const int* parents, const int* limbs,
                              int n_robots, float* actions,
                              float* attention) noexcept AMORPH_NONBLOCKING {
-  if (!parents) return ActStatus::kNullArgument;
-  if (!limbs) return ActStatus::kNullArgument;
+  if (!parents || !limbs) return ActStatus::kNullArgument;
   const int robots = std::min(std::max(n_robots, 0), max_robots_);
   size_t at = 0;
   for (int r = 0; r < robots; ++r) {

@@ -103,7 +103,7 @@ NodeResult PolicyNode::create(std::shared_ptr<const Policy> policy, const NodeOp
        static_cast<size_t>(action_bytes(kMaxAnnouncedLimbs))});
   PolicyNode* self = node.get();
   node->input_ = MessageInput::create(
-      node->lcm_, borrowed_lcm ? std::string("lcm://borrowed") : options.lcm_url,
+      node->lcm_, borrowed_lcm != nullptr, options.lcm_url,
       {node->channels_.observations, node->channels_.announcements, node->channels_.actions},
       max_message,
       [self](int channel, const uint8_t* data, size_t size) { self->on_message(channel, data, size); },

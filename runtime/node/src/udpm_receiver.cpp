@@ -388,11 +388,12 @@ class LcmInput final : public MessageInput {
 
 }  // namespace
 
-std::unique_ptr<MessageInput> MessageInput::create(lcm::LCM* lcm, const std::string& url,
+std::unique_ptr<MessageInput> MessageInput::create(lcm::LCM* lcm, bool lcm_is_borrowed,
+                                                   const std::string& url,
                                                    std::vector<std::string> channels,
                                                    size_t max_message_bytes, Handler handler,
                                                    std::string* error) {
-  if (is_udpm_url(url)) {
+  if (!lcm_is_borrowed && is_udpm_url(url)) {
     UdpmAddress address;
     if (!parse_udpm_url(url, &address, error)) return nullptr;
     auto r = UdpmReceiver::open(address, std::move(channels), max_message_bytes,

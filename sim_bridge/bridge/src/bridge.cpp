@@ -133,7 +133,7 @@ BridgeResult SimBridge::create(const BridgeOptions& options, lcm::LCM* borrowed_
   }
   SimBridge* self = b.get();
   b->input_ = node::MessageInput::create(
-      b->lcm_, borrowed_lcm ? std::string("lcm://borrowed") : options.lcm_url,
+      b->lcm_, borrowed_lcm != nullptr, options.lcm_url,
       {b->channels_.actions}, static_cast<size_t>(node::action_bytes(b->max_limbs_)),
       [self](int, const uint8_t* data, size_t size) { self->on_action(data, size); }, &r.error);
   if (!b->input_) {

@@ -119,7 +119,10 @@ class MessageInput {
  public:
   using Handler = UdpmReceiver::Handler;
   // lcm: used for the LCM path only (subscribe; it must outlive the input), may publish either way.
-  static std::unique_ptr<MessageInput> create(lcm::LCM* lcm, const std::string& url,
+  // A borrowed LCM (lcm_is_borrowed: its owner may share it, e.g. memq:// in one process) is
+  // always read through LCM; an owned one on a udpm:// url through a UdpmReceiver.
+  static std::unique_ptr<MessageInput> create(lcm::LCM* lcm, bool lcm_is_borrowed,
+                                              const std::string& url,
                                               std::vector<std::string> channels,
                                               size_t max_message_bytes, Handler handler,
                                               std::string* error);
