@@ -1,6 +1,9 @@
 // amorph inspect FILE [--json]: everything a policy file holds.
 #include <cmath>
 #include <cstdio>
+#include <string>
+#include <variant>
+#include <vector>
 
 #include "amorph/policy.h"
 #include "args.h"
@@ -12,6 +15,65 @@ namespace {
 
 const char* norm_name(NormPlacement p) { return p == NormPlacement::kPreNorm ? "pre" : "post"; }
 const char* squash_name(OutputSquash s) { return s == OutputSquash::kTanh ? "tanh" : "identity"; }
+const char* messages_name(SmpMessages m) {
+  switch (m) {
+    case SmpMessages::kBothWays: return "both_ways";
+    case SmpMessages::kBottomUp: return "bottom_up";
+    case SmpMessages::kTopDown: return "top_down";
+    case SmpMessages::kNone: return "none";
+  }
+  return "?";
+}
+
+// One architecture setting as both outputs show it: its schema name and its value.
+using SettingValue = std::variant<long long, double, bool, std::string>;
+struct Setting {
+  const char* name;
+  SettingValue value;
+};
+
+// The architecture's own settings, in schema order (one visitor: a new architecture that is
+// not listed here fails to compile).
+std::vector<Setting> architecture_settings(const NetworkConfig& c) {
+  struct Visitor {
+    std::vector<Setting> operator()(const TransformerConfig& t) const {
+      return {{"d_model", t.d_model},
+              {"heads", t.heads},
+              {"ff_dim", t.ff_dim},
+              {"layers", t.layers},
+              {"encoder_scale", double{t.encoder_scale}},
+              {"norm_placement", std::string(norm_name(t.norm_placement))},
+              {"final_norm", t.final_norm},
+              {"condition_decoder", t.condition_decoder},
+              {"layer_norm_eps", double{t.layer_norm_eps}}};
+    }
+    std::vector<Setting> operator()(const SmpConfig& s) const {
+      return {{"messages", std::string(messages_name(s.messages))},
+              {"graph", std::string(to_string(s.graph))},
+              {"msg_dim", s.msg_dim},
+              {"max_children", s.max_children},
+              {"up_hidden", s.up_hidden},
+              {"mlp_hidden1", s.mlp_hidden1},
+              {"mlp_hidden2", s.mlp_hidden2},
+              {"action_features", s.action_features}};
+    }
+  };
+  return std::visit(Visitor{}, c.architecture);
+}
+
+std::string setting_text(const SettingValue& v) {
+  struct Visitor {
+    std::string operator()(long long x) const { return std::to_string(x); }
+    std::string operator()(double x) const {
+      char text[32];
+      std::snprintf(text, sizeof text, "%g", x);
+      return text;
+    }
+    std::string operator()(bool x) const { return x ? "yes" : "no"; }
+    std::string operator()(const std::string& x) const { return x; }
+  };
+  return std::visit(Visitor{}, v);
+}
 
 std::string shape_text(const std::vector<uint32_t>& shape) {
   std::string s;
@@ -65,12 +127,13 @@ int run_inspect(int argc, char** argv) {
     j.field("format_version", std::to_string(p.format_major()) + "." + std::to_string(p.format_minor()));
     j.key("config").begin_object();
     j.field("features_per_token", c.features_per_token).field("token_layout", c.token_layout);
-    j.field("d_model", c.d_model).field("heads", c.heads).field("ff_dim", c.ff_dim);
-    j.field("layers", c.layers).field("outputs_per_token", c.outputs_per_token);
-    j.field("encoder_scale", c.encoder_scale).field("norm_placement", norm_name(c.norm_placement));
-    j.field("final_norm", c.final_norm).field("condition_decoder", c.condition_decoder);
+    j.field("outputs_per_token", c.outputs_per_token);
     j.field("output_squash", squash_name(c.output_squash)).field("output_scale", c.output_scale);
-    j.field("layer_norm_eps", c.layer_norm_eps);
+    j.field("architecture", c.architecture_name());
+    for (const Setting& setting : architecture_settings(c)) {
+      j.key(setting.name);
+      std::visit([&](const auto& v) { j.value(v); }, setting.value);
+    }
     j.end_object();
     j.field("parameters", static_cast<long long>(c.parameter_count()));
     j.field("weights_crc32", crc);
@@ -104,14 +167,22 @@ int run_inspect(int argc, char** argv) {
   std::printf("network\n");
   std::printf("  tokens            %d features, layout '%s'\n", c.features_per_token,
               c.token_layout.c_str());
-  std::printf("  d_model %d, heads %d, ff %d, layers %d, outputs per token %d\n", c.d_model,
-              c.heads, c.ff_dim, c.layers, c.outputs_per_token);
-  std::printf("  encoder scale     %g\n", c.encoder_scale);
-  std::printf("  norm              %s-norm, final norm %s, layer_norm_eps %g\n",
-              norm_name(c.norm_placement), c.final_norm ? "yes" : "no", c.layer_norm_eps);
-  std::printf("  decoder           %s (%d inputs)\n",
-              c.condition_decoder ? "conditioned on the token" : "plain", c.decoder_inputs());
-  std::printf("  output            %g * %s\n", c.output_scale, squash_name(c.output_squash));
+  std::printf("  architecture      %s\n", c.architecture_name());
+  std::string line;
+  for (const Setting& setting : architecture_settings(c)) {
+    const std::string item = std::string(setting.name) + " " + setting_text(setting.value);
+    if (!line.empty() && line.size() + item.size() > 72) {
+      std::printf("                    %s,\n", line.c_str());
+      line.clear();
+    }
+    line += (line.empty() ? "" : ", ") + item;
+  }
+  std::printf("                    %s\n", line.c_str());
+  if (const GraphKind* graph = c.graph())
+    std::printf("  graph             %s%s\n", to_string(*graph),
+                c.needs_graph() ? " (each robot's parents needed)" : " (made from the limb count)");
+  std::printf("  outputs           %d per limb, %g * %s\n", c.outputs_per_token, c.output_scale,
+              squash_name(c.output_squash));
   std::printf("  parameters        %lld\n", static_cast<long long>(c.parameter_count()));
   std::printf("  flops per call    %.2f MFLOP at 7 limbs\n", c.flops(7) / 1e6);
   std::printf("metadata\n");

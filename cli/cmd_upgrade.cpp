@@ -1,4 +1,4 @@
-// amorph upgrade: rewrites a policy file in the current format (the whole-file checksum of 1.1).
+// amorph upgrade: rewrites a policy file of an older format (1.0, 1.1) in the current one (2.0).
 #include <cstdio>
 
 #include "amorph/policy.h"

@@ -1,9 +1,12 @@
-# The runtime: load a policy file, run the transformer. Depends on flatbuffers (and Eigen, header
-# only, for users who map its buffers) and nothing else of this project.
+# The runtime: load a policy file, run its network (any architecture). Depends on flatbuffers
+# (and Eigen, header only, for users who map its buffers) and nothing else of this project.
 add_library(amorph_runtime STATIC
   src/bounded_file.cpp
   src/crc32.cpp
   src/kernels_reference.cpp
+  src/architectures.cpp
+  src/arch/smp.cpp
+  src/arch/transformer.cpp
   src/policy.cpp
   src/policy_writer.cpp
   src/session.cpp

@@ -78,39 +78,8 @@ const KernelSet* select_kernels(KernelChoice choice, std::string* error);
 size_t panel_floats(int in, int out, int lanes);
 void pack_panels(const float* weight, int in, int out, int panel_width, int lanes, float* packed);
 
-struct EncoderLayerWeights {
-  LinearLayer in_proj;   // D -> 3D (q, k, v stacked as PyTorch's in_proj)
-  LinearLayer out_proj;  // D -> D
-  LinearLayer linear1;   // D -> FF
-  LinearLayer linear2;   // FF -> D
-  const float* norm1_weight = nullptr;  // (D)
-  const float* norm1_bias = nullptr;
-  const float* norm2_weight = nullptr;
-  const float* norm2_bias = nullptr;
-};
-
-}  // namespace amorph::detail
-
-namespace amorph {
-
-// The network's weights for one kernel set; pointers view the Policy's file copy and `owned`.
-// The packed forms lie in one block, layer after layer in the order a call runs them, so that a
-// call reads them as one sequential stream, which the hardware prefetcher follows.
-struct PackedWeights {
-  const detail::KernelSet* kernels = nullptr;
-  detail::LinearLayer encoder;  // F -> D, scale = encoder_scale
-  std::vector<detail::EncoderLayerWeights> layers;
-  const float* final_norm_weight = nullptr;  // (D), null without a final norm
-  const float* final_norm_bias = nullptr;
-  detail::LinearLayer decoder;  // D (+F) -> O
-  std::vector<float*> owned;    // aligned blocks holding the packed weights
-  ~PackedWeights();
-};
-
-namespace detail {
 // 64-byte aligned float blocks; the hot path never calls these.
 float* aligned_alloc_floats(size_t count);
 void aligned_free_floats(float* p);
-}  // namespace detail
 
-}  // namespace amorph
+}  // namespace amorph::detail

@@ -14,35 +14,12 @@
 
 #include "amorph/policy_writer.h"
 #include "amorph/printable.h"
-#include "kernels.h"
+#include "network.h"
 #include "policy_generated.h"
 
 namespace amorph {
 
 namespace fb = amorph::schema;
-using detail::EncoderLayerWeights;
-using detail::LinearLayer;
-
-PackedWeights::~PackedWeights() {
-  for (float* p : owned) detail::aligned_free_floats(p);
-}
-
-double NetworkConfig::flops(int n) const {
-  const double D = d_model, F = features_per_token, FF = ff_dim, O = outputs_per_token;
-  const double per_layer = n * (2 * D * 3 * D + 2 * D * D + 2 * D * FF + 2 * FF * D) +
-                           2.0 * 2.0 * n * n * D;  // QKᵀ and PV
-  return n * 2 * F * D + layers * per_layer + n * 2 * decoder_inputs() * O;
-}
-
-int64_t NetworkConfig::parameter_count() const {
-  int64_t n = 0;
-  for (const TensorData& t : expected_tensors(*this)) {
-    int64_t size = 1;
-    for (uint32_t d : t.shape) size *= d;
-    n += size;
-  }
-  return n;
-}
 
 Policy::Policy() : file_copy_(nullptr, detail::aligned_free_floats) {}
 Policy::~Policy() = default;
@@ -53,7 +30,7 @@ const TensorView* Policy::find_tensor(std::string_view name) const {
   return nullptr;
 }
 
-const char* Policy::kernel_name() const { return packed_->kernels->name; }
+const char* Policy::kernel_name() const { return network_->kernels().name; }
 
 namespace {
 
@@ -73,48 +50,12 @@ std::string shape_string(const std::vector<uint32_t>& shape) {
 
 }  // namespace
 
-std::string validate_config(const NetworkConfig& c) {
-  auto bad = [](const char* field, long long value, const char* rule) {
-    return std::string(field) + " = " + std::to_string(value) + ": " + rule;
-  };
-  // A float's own range: finite and within [lo, hi] (the schema comments name these).
-  auto out_of = [](const char* field, float value, double lo, double hi) -> std::string {
-    if (std::isfinite(value) && value >= lo && value <= hi) return "";
-    char text[160];
-    std::snprintf(text, sizeof text, "%s = %g: must be finite and in [%g, %g]", field,
-                  static_cast<double>(value), lo, hi);
-    return text;
-  };
-  if (c.features_per_token < 1 || c.features_per_token > 1024)
-    return bad("features_per_token", c.features_per_token, "must be in 1..1024");
-  if (c.d_model < 1 || c.d_model > 4096) return bad("d_model", c.d_model, "must be in 1..4096");
-  if (c.heads < 1 || c.heads > c.d_model || c.d_model % c.heads != 0)
-    return bad("heads", c.heads, "must divide d_model");
-  if (c.ff_dim < 1 || c.ff_dim > 16384) return bad("ff_dim", c.ff_dim, "must be in 1..16384");
-  if (c.layers < 0 || c.layers > 64) return bad("layers", c.layers, "must be in 0..64");
-  if (c.outputs_per_token < 1 || c.outputs_per_token > 1024)
-    return bad("outputs_per_token", c.outputs_per_token, "must be in 1..1024");
-  if (std::string why = out_of("encoder_scale", c.encoder_scale, 1e-3, 1e3); !why.empty())
-    return why;
-  if (std::string why = out_of("output_scale", c.output_scale, 1e-6, 1e6); !why.empty())
-    return why;
-  if (std::string why = out_of("layer_norm_eps", c.layer_norm_eps, 1e-12, 0.1); !why.empty())
-    return why;
-  if (c.token_layout.size() > kMaxTokenLayoutChars)
-    return bad("token_layout length", static_cast<long long>(c.token_layout.size()),
-               "must be at most 64 characters");
-  for (char ch : c.token_layout)
-    if (ch < 32 || ch > 126) return "token_layout holds a non-printable character";
-  return "";
-}
-
 // Builds a Policy from bytes already known to be a verified AMPH flatbuffer.
 struct PolicyLoader {
   using AlignedBytes = std::unique_ptr<float[], void (*)(float*)>;
   static LoadResult load(const void* data, size_t size, const LoadOptions& options);
   // `block` is 64-byte aligned and holds `size` bytes; the Policy keeps it.
   static LoadResult load_owned(AlignedBytes block, size_t size, const LoadOptions& options);
-  static void pack(Policy& policy, const detail::KernelSet& kernels);
 };
 
 namespace {
@@ -204,26 +145,12 @@ LoadResult PolicyLoader::load_owned(AlignedBytes block, size_t size, const LoadO
   }
 
   const fb::NetworkConfig* fc = root->config();
+  if (fc == nullptr) return fail(LoadError::kCorrupt, "the file has no network configuration");
   NetworkConfig& c = policy->config_;
   auto as_int = [](uint32_t v) { return v > 1000000u ? -1 : static_cast<int>(v); };
   c.features_per_token = as_int(fc->features_per_token());
   c.token_layout = fc->token_layout() ? fc->token_layout()->str() : "";
-  c.d_model = as_int(fc->d_model());
-  c.heads = as_int(fc->heads());
-  c.ff_dim = as_int(fc->ff_dim());
-  c.layers = as_int(fc->layers());
   c.outputs_per_token = as_int(fc->outputs_per_token());
-  c.encoder_scale = fc->encoder_scale();
-  switch (fc->norm_placement()) {
-    case fb::NormPlacement::PostNorm: c.norm_placement = NormPlacement::kPostNorm; break;
-    case fb::NormPlacement::PreNorm: c.norm_placement = NormPlacement::kPreNorm; break;
-    default:
-      return fail(LoadError::kBadConfig,
-                  "norm_placement = " + std::to_string(static_cast<int>(fc->norm_placement())) +
-                      " is unknown");
-  }
-  c.final_norm = fc->final_norm();
-  c.condition_decoder = fc->condition_decoder();
   switch (fc->output_squash()) {
     case fb::OutputSquash::Identity: c.output_squash = OutputSquash::kIdentity; break;
     case fb::OutputSquash::Tanh: c.output_squash = OutputSquash::kTanh; break;
@@ -233,7 +160,30 @@ LoadResult PolicyLoader::load_owned(AlignedBytes block, size_t size, const LoadO
                       " is unknown");
   }
   c.output_scale = fc->output_scale();
-  c.layer_norm_eps = fc->layer_norm_eps();
+  if (root->format_major() == 1) {
+    // 1.x: a transformer, its settings in NetworkConfig's own (1.x) fields.
+    if (fc->architecture_type() != fb::Architecture::NONE)
+      return fail(LoadError::kBadConfig, "a format 1.x file with an architecture table");
+    TransformerConfig& t = c.architecture.emplace<TransformerConfig>();
+    t.d_model = as_int(fc->d_model());
+    t.heads = as_int(fc->heads());
+    t.ff_dim = as_int(fc->ff_dim());
+    t.layers = as_int(fc->layers());
+    t.encoder_scale = fc->encoder_scale();
+    switch (fc->norm_placement()) {
+      case fb::NormPlacement::PostNorm: t.norm_placement = NormPlacement::kPostNorm; break;
+      case fb::NormPlacement::PreNorm: t.norm_placement = NormPlacement::kPreNorm; break;
+      default:
+        return fail(LoadError::kBadConfig,
+                    "norm_placement = " + std::to_string(static_cast<int>(fc->norm_placement())) +
+                        " is unknown");
+    }
+    t.final_norm = fc->final_norm();
+    t.condition_decoder = fc->condition_decoder();
+    t.layer_norm_eps = fc->layer_norm_eps();
+  } else if (std::string why = detail::read_architecture(*fc, c); !why.empty()) {
+    return fail(LoadError::kBadConfig, "bad network configuration: " + why);
+  }
   if (std::string why = validate_config(c); !why.empty())
     return fail(LoadError::kBadConfig, "bad network configuration: " + why);
 
@@ -301,68 +251,11 @@ LoadResult PolicyLoader::load_owned(AlignedBytes block, size_t size, const LoadO
   std::string kernel_error;
   const detail::KernelSet* kernels = detail::select_kernels(options.kernels, &kernel_error);
   if (!kernels) return fail(LoadError::kBadArgument, kernel_error);
-  pack(*policy, *kernels);
+  policy->network_ = detail::make_network(*policy, *kernels);
 
   LoadResult result;
   result.policy = std::move(policy);
   return result;
-}
-
-void PolicyLoader::pack(Policy& policy, const detail::KernelSet& kernels) {
-  auto packed = std::make_unique<PackedWeights>();
-  packed->kernels = &kernels;
-  auto data = [&](const std::string& name) { return policy.find_tensor(name)->data.data(); };
-  auto linear = [&](const std::string& prefix, const std::string& w, const std::string& b) {
-    const TensorView* weight = policy.find_tensor(prefix + w);
-    LinearLayer layer;
-    layer.out = static_cast<int>(weight->shape[0]);
-    layer.in = static_cast<int>(weight->shape[1]);
-    layer.weight = weight->data.data();
-    layer.bias = data(prefix + b);
-    return layer;
-  };
-  const NetworkConfig& c = policy.config_;
-  packed->encoder = linear("encoder.", "weight", "bias");
-  packed->encoder.scale = c.encoder_scale;
-  for (int i = 0; i < c.layers; ++i) {
-    const std::string p = "layers." + std::to_string(i) + ".";
-    EncoderLayerWeights l;
-    l.in_proj = linear(p, "in_proj_weight", "in_proj_bias");
-    l.out_proj = linear(p, "out_proj_weight", "out_proj_bias");
-    l.linear1 = linear(p, "linear1_weight", "linear1_bias");
-    l.linear2 = linear(p, "linear2_weight", "linear2_bias");
-    l.norm1_weight = data(p + "norm1_weight");
-    l.norm1_bias = data(p + "norm1_bias");
-    l.norm2_weight = data(p + "norm2_weight");
-    l.norm2_bias = data(p + "norm2_bias");
-    packed->layers.push_back(l);
-  }
-  if (c.final_norm) {
-    packed->final_norm_weight = data("final_norm.weight");
-    packed->final_norm_bias = data("final_norm.bias");
-  }
-  packed->decoder = linear("decoder.", "weight", "bias");
-
-  // The packed forms in one block, in the order a call uses them (PackedWeights says why).
-  std::vector<LinearLayer*> order{&packed->encoder};
-  for (EncoderLayerWeights& l : packed->layers)
-    for (LinearLayer* layer : {&l.in_proj, &l.out_proj, &l.linear1, &l.linear2})
-      order.push_back(layer);
-  order.push_back(&packed->decoder);
-  auto aligned = [](size_t floats) { return (floats + 15) / 16 * 16; };  // 64-byte boundaries
-  size_t total = 0;
-  for (const LinearLayer* layer : order)
-    total += aligned(kernels.packed_floats(layer->in, layer->out));
-  if (total > 0) {
-    float* block = detail::aligned_alloc_floats(total);
-    packed->owned.push_back(block);
-    for (LinearLayer* layer : order) {
-      kernels.pack(layer->weight, layer->in, layer->out, block);
-      layer->packed = block;
-      block += aligned(kernels.packed_floats(layer->in, layer->out));
-    }
-  }
-  policy.packed_ = std::move(packed);
 }
 
 LoadResult Policy::load_buffer(const void* data, size_t size, const LoadOptions& options) {

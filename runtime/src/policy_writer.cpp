@@ -7,44 +7,12 @@
 #include <cstdio>
 #include <cstring>
 
+#include "network.h"
 #include "policy_generated.h"
 
 namespace amorph {
 
 namespace fb = amorph::schema;
-
-std::vector<TensorData> expected_tensors(const NetworkConfig& c) {
-  const uint32_t F = c.features_per_token, D = c.d_model, FF = c.ff_dim,
-                 O = c.outputs_per_token;
-  std::vector<TensorData> t;
-  auto add = [&](std::string name, std::vector<uint32_t> shape) {
-    t.push_back(TensorData{std::move(name), std::move(shape), {}});
-  };
-  add("encoder.weight", {D, F});
-  add("encoder.bias", {D});
-  for (int i = 0; i < c.layers; ++i) {
-    const std::string p = "layers." + std::to_string(i) + ".";
-    add(p + "in_proj_weight", {3 * D, D});
-    add(p + "in_proj_bias", {3 * D});
-    add(p + "out_proj_weight", {D, D});
-    add(p + "out_proj_bias", {D});
-    add(p + "linear1_weight", {FF, D});
-    add(p + "linear1_bias", {FF});
-    add(p + "linear2_weight", {D, FF});
-    add(p + "linear2_bias", {D});
-    add(p + "norm1_weight", {D});
-    add(p + "norm1_bias", {D});
-    add(p + "norm2_weight", {D});
-    add(p + "norm2_bias", {D});
-  }
-  if (c.final_norm) {
-    add("final_norm.weight", {D});
-    add("final_norm.bias", {D});
-  }
-  add("decoder.weight", {O, static_cast<uint32_t>(c.decoder_inputs())});
-  add("decoder.bias", {O});
-  return t;
-}
 
 std::vector<uint8_t> serialize_policy(const NetworkConfig& c, const PolicyMetadata& m,
                                       const std::vector<TensorData>& tensors) {
@@ -63,17 +31,19 @@ std::vector<uint8_t> serialize_policy(const NetworkConfig& c, const PolicyMetada
   }
   auto tensor_vector = fbb.CreateVector(tensor_offsets);
   auto layout = fbb.CreateString(c.token_layout);
-  auto config = fb::CreateNetworkConfig(
-      fbb, static_cast<uint32_t>(c.features_per_token), layout, static_cast<uint32_t>(c.d_model),
-      static_cast<uint32_t>(c.heads), static_cast<uint32_t>(c.ff_dim),
-      static_cast<uint32_t>(c.layers), static_cast<uint32_t>(c.outputs_per_token),
-      c.encoder_scale,
-      c.norm_placement == NormPlacement::kPreNorm ? fb::NormPlacement::PreNorm
-                                                  : fb::NormPlacement::PostNorm,
-      c.final_norm, c.condition_decoder,
-      c.output_squash == OutputSquash::kTanh ? fb::OutputSquash::Tanh
-                                             : fb::OutputSquash::Identity,
-      c.output_scale, c.layer_norm_eps);
+  const detail::ArchitectureTable architecture = detail::write_architecture(fbb, c);
+  // Field by field: the 1.x transformer fields are left out (the architecture table holds them).
+  fb::NetworkConfigBuilder config_builder(fbb);
+  config_builder.add_features_per_token(static_cast<uint32_t>(c.features_per_token));
+  config_builder.add_token_layout(layout);
+  config_builder.add_outputs_per_token(static_cast<uint32_t>(c.outputs_per_token));
+  config_builder.add_output_squash(c.output_squash == OutputSquash::kTanh
+                                       ? fb::OutputSquash::Tanh
+                                       : fb::OutputSquash::Identity);
+  config_builder.add_output_scale(c.output_scale);
+  config_builder.add_architecture_type(architecture.type);
+  config_builder.add_architecture(architecture.offset);
+  auto config = config_builder.Finish();
   std::vector<flatbuffers::Offset<flatbuffers::String>> trained_on;
   for (const std::string& s : m.trained_on) trained_on.push_back(fbb.CreateString(s));
   auto metadata = fb::CreateMetadataDirect(fbb, m.role.c_str(), &trained_on, m.training_steps,

@@ -12,6 +12,8 @@ const char* to_string(ActStatus status) noexcept {
     case ActStatus::kNonFiniteOutput: return "non_finite_output";
     case ActStatus::kNullArgument: return "null_argument";
     case ActStatus::kBadGraph: return "bad_graph";
+    case ActStatus::kMissingGraph: return "missing_graph";
+    case ActStatus::kTooManyChildren: return "too_many_children";
   }
   return "unknown";
 }

@@ -88,7 +88,8 @@ TEST_F(Cli, HelpForTheProgramAndEverySubcommand) {
 TEST_F(Cli, InspectPrintsTheFileAndRefusesCorruptOnes) {
   auto text = run_command(kAmorph + " inspect " + policy_path());
   ASSERT_EQ(text.status, 0) << text.output;
-  EXPECT_NE(text.output.find("d_model 128, heads 2, ff 256, layers 3"), std::string::npos);
+  EXPECT_NE(text.output.find("architecture      transformer"), std::string::npos) << text.output;
+  EXPECT_NE(text.output.find("d_model 128, heads 2, ff_dim 256, layers 3"), std::string::npos);
   EXPECT_NE(text.output.find("layers.2.linear2_weight"), std::string::npos);
   EXPECT_NE(text.output.find("400404"), std::string::npos);
   auto json = run_command(kAmorph + " inspect --json " + policy_path() +

@@ -454,8 +454,8 @@ TEST(NodeCreate, RefusesANodeTooLargeBeforeAllocatingIt) {
   EXPECT_LT(std::chrono::steady_clock::now() - start, 1s);  // nothing was filled first
   EXPECT_FALSE(r.ok());
   EXPECT_NE(r.error.find("over the limit of 1024 MiB"), std::string::npos) << r.error;
-  EXPECT_GT(node_memory_bytes(wide, o), kMaxNodeBytes);
-  EXPECT_LT(node_memory_bytes(wide, NodeOptions{}), kMaxNodeBytes);
+  EXPECT_GT(node_memory_bytes(*policy.policy, o), kMaxNodeBytes);
+  EXPECT_LT(node_memory_bytes(*policy.policy, NodeOptions{}), kMaxNodeBytes);
 }
 
 TEST(NodeCreate, RefusesAPolicyThatCannotAnswerARestingRobot) {

@@ -1,8 +1,10 @@
 amorph_test(runtime_session_test LABEL runtime SOURCES session_test.cpp LIBS amorph_runtime)
+amorph_test(runtime_smp_test LABEL runtime SOURCES smp_test.cpp LIBS amorph_runtime)
 amorph_test(runtime_kernels_test LABEL runtime SOURCES kernels_test.cpp LIBS amorph_runtime)
 amorph_test(runtime_no_alloc_test LABEL runtime SOURCES no_alloc_test.cpp LIBS amorph_runtime)
 if(AMORPH_RTSAN)
   amorph_test(runtime_realtime_sanitizer_test LABEL runtime SOURCES realtime_sanitizer_test.cpp
               LIBS amorph_runtime)
 endif()
-amorph_test(runtime_policy_file_test LABEL runtime SOURCES policy_file_test.cpp LIBS amorph_runtime)
+amorph_test(runtime_policy_file_test LABEL runtime SOURCES policy_file_test.cpp
+            LIBS amorph_runtime amorph_policy_fbs)

@@ -273,14 +273,14 @@ std::vector<NetCase> net_cases() {
   critic.output_squash = OutputSquash::kIdentity;
   NetworkConfig odd = paper;
   odd.features_per_token = 21;
-  odd.d_model = 24;
-  odd.heads = 3;
-  odd.ff_dim = 40;
-  odd.layers = 2;
+  odd.transformer().d_model = 24;
+  odd.transformer().heads = 3;
+  odd.transformer().ff_dim = 40;
+  odd.transformer().layers = 2;
   odd.outputs_per_token = 3;
-  odd.norm_placement = NormPlacement::kPreNorm;
-  odd.final_norm = false;
-  odd.encoder_scale = std::sqrt(24.0f);
+  odd.transformer().norm_placement = NormPlacement::kPreNorm;
+  odd.transformer().final_norm = false;
+  odd.transformer().encoder_scale = std::sqrt(24.0f);
   return {{"paper_actor", paper}, {"paper_critic", critic}, {"odd_pre_norm", odd}};
 }
 

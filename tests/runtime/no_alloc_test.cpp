@@ -1,12 +1,14 @@
 // Proof that the hot path allocates nothing: a counting allocator (operator new and, outside the
 // RealtimeSanitizer build, malloc and friends) armed around act() / act_batch() for every limb
-// count, the batched path, and the attention output.
+// count, the batched path, and the attention output; for SMP every message variant, actor and
+// critic, on chains, bushy trees and batches mixing graphs.
 #include <gtest/gtest.h>
 
 #include <cstdlib>
 
 #include "amorph/session.h"
 #include "support/alloc_counter.h"
+#include "support/graph_calls.h"
 #include "support/kernel_names.h"
 #include "support/random_policy.h"
 
@@ -82,6 +84,25 @@ TEST_P(NoAllocKernels, ActEveryLimbCountAllocatesNothing) {
               ActStatus::kTooManyLimbs);
     EXPECT_EQ(armed.count(), 0);
   }
+}
+
+TEST_P(NoAllocKernels, SmpEveryVariantLimbCountAndGraphAllocatesNothing) {
+  for (SmpMessages m : {SmpMessages::kBothWays, SmpMessages::kBottomUp, SmpMessages::kTopDown,
+                        SmpMessages::kNone})
+    for (bool critic : {false, true}) {
+      const NetworkConfig c = testing::small_smp_config(m, critic);
+      auto bytes = testing::random_policy_bytes(c, 1);
+      LoadOptions o;
+      o.kernels = GetParam();
+      auto r = Policy::load_buffer(bytes.data(), bytes.size(), o);
+      if (!r.ok()) GTEST_SKIP() << r.message;
+      auto s = Session::create(r.policy, 30, 6);
+      ASSERT_TRUE(s.ok());
+      testing::GraphCalls calls(30, 6, c.features_per_token, c.outputs_per_token, 3);
+      Armed armed;
+      EXPECT_TRUE(calls.run(*s.session));
+      EXPECT_EQ(armed.count(), 0) << "an SMP call allocated";
+    }
 }
 
 INSTANTIATE_TEST_SUITE_P(AllKernels, NoAllocKernels,

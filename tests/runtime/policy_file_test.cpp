@@ -17,6 +17,7 @@
 #include "amorph/policy.h"
 #include "amorph/policy_writer.h"
 #include "amorph/session.h"
+#include "policy_generated.h"
 #include "support/random_policy.h"
 
 namespace amorph {
@@ -24,11 +25,11 @@ namespace {
 
 NetworkConfig small_config() {
   NetworkConfig c = testing::paper_actor_config();
-  c.d_model = 16;
-  c.heads = 2;
-  c.ff_dim = 24;
-  c.layers = 2;
-  c.encoder_scale = 4.0f;
+  c.transformer().d_model = 16;
+  c.transformer().heads = 2;
+  c.transformer().ff_dim = 24;
+  c.transformer().layers = 2;
+  c.transformer().encoder_scale = 4.0f;
   return c;
 }
 
@@ -58,6 +59,50 @@ size_t config_table(const std::vector<uint8_t>& b) {
   size_t at = field_address(b, root_table(b), 2);  // Policy.config
   return at + read_u32(b, at);
 }
+size_t architecture_table(const std::vector<uint8_t>& b) {
+  size_t at = field_address(b, config_table(b), 15);  // NetworkConfig.architecture
+  return at + read_u32(b, at);
+}
+
+// A transformer file as format 1.x writers wrote it: the transformer's settings in
+// NetworkConfig's own fields, no architecture union (schemas/policy.fbs, "1.x").
+std::vector<uint8_t> legacy_bytes(const NetworkConfig& c, const std::vector<TensorData>& tensors,
+                                  uint16_t minor) {
+  namespace fb = amorph::schema;
+  flatbuffers::FlatBufferBuilder fbb;
+  fbb.ForceDefaults(true);
+  uint32_t crc = 0;
+  std::vector<flatbuffers::Offset<fb::Tensor>> offsets;
+  for (const TensorData& t : tensors) {
+    fbb.ForceVectorAlignment(t.data.size(), sizeof(float), 64);
+    auto data = fbb.CreateVector(t.data);
+    auto shape = fbb.CreateVector(t.shape);
+    auto name = fbb.CreateString(t.name);
+    offsets.push_back(fb::CreateTensor(fbb, name, shape, data));
+    crc = crc32(t.data.data(), t.data.size() * sizeof(float), crc);
+  }
+  auto tensor_vector = fbb.CreateVector(offsets);
+  const TransformerConfig& t = c.transformer();
+  auto config = fb::CreateNetworkConfig(
+      fbb, c.features_per_token, fbb.CreateString(c.token_layout), t.d_model, t.heads, t.ff_dim,
+      t.layers, c.outputs_per_token, t.encoder_scale,
+      t.norm_placement == NormPlacement::kPreNorm ? fb::NormPlacement::PreNorm
+                                                  : fb::NormPlacement::PostNorm,
+      t.final_norm, t.condition_decoder,
+      c.output_squash == OutputSquash::kTanh ? fb::OutputSquash::Tanh : fb::OutputSquash::Identity,
+      c.output_scale, t.layer_norm_eps);
+  fb::PolicyBuilder root(fbb);
+  root.add_format_major(1);
+  root.add_format_minor(minor);
+  root.add_config(config);
+  root.add_tensors(tensor_vector);
+  root.add_weights_crc32(crc);
+  if (minor >= 1) root.add_file_crc32(0);
+  fb::FinishPolicyBuffer(fbb, root.Finish());
+  std::vector<uint8_t> bytes(fbb.GetBufferPointer(), fbb.GetBufferPointer() + fbb.GetSize());
+  if (minor >= 1) stamp_file_crc32(bytes);
+  return bytes;
+}
 // Overwrites a field and, unless told not to, stamps the whole-file CRC again, so that the check
 // under test is the one that sees the change.
 template <typename T>
@@ -72,9 +117,9 @@ void patch(std::vector<uint8_t>& b, size_t table, int field, T value, bool resta
 
 TEST(PolicyFile, RoundTripKeepsEverything) {
   NetworkConfig c = testing::paper_actor_config();
-  c.norm_placement = NormPlacement::kPreNorm;
+  c.transformer().norm_placement = NormPlacement::kPreNorm;
   c.output_scale = 0.5f;
-  c.layer_norm_eps = 1e-6f;
+  c.transformer().layer_norm_eps = 1e-6f;
   auto tensors = testing::random_tensors(c, 9);
   PolicyMetadata m;
   m.role = "actor";
@@ -90,13 +135,13 @@ TEST(PolicyFile, RoundTripKeepsEverything) {
   EXPECT_EQ(p.format_major(), kFormatMajor);
   EXPECT_EQ(p.config().features_per_token, 19);
   EXPECT_EQ(p.config().token_layout, "smp-limb-19");
-  EXPECT_EQ(p.config().norm_placement, NormPlacement::kPreNorm);
-  EXPECT_TRUE(p.config().final_norm);
-  EXPECT_TRUE(p.config().condition_decoder);
+  EXPECT_EQ(p.config().transformer().norm_placement, NormPlacement::kPreNorm);
+  EXPECT_TRUE(p.config().transformer().final_norm);
+  EXPECT_TRUE(p.config().transformer().condition_decoder);
   EXPECT_EQ(p.config().output_squash, OutputSquash::kTanh);
   EXPECT_FLOAT_EQ(p.config().output_scale, 0.5f);
-  EXPECT_FLOAT_EQ(p.config().layer_norm_eps, 1e-6f);
-  EXPECT_FLOAT_EQ(p.config().encoder_scale, std::sqrt(128.0f));
+  EXPECT_FLOAT_EQ(p.config().transformer().layer_norm_eps, 1e-6f);
+  EXPECT_FLOAT_EQ(p.config().transformer().encoder_scale, std::sqrt(128.0f));
   EXPECT_EQ(p.metadata().trained_on, m.trained_on);
   EXPECT_EQ(p.metadata().training_steps, m.training_steps);
   EXPECT_EQ(p.metadata().notes, m.notes);
@@ -209,10 +254,10 @@ TEST(PolicyFile, ForeignAndRandomFilesAreRefused) {
 
 TEST(PolicyFile, NewerMajorVersionIsRefused) {
   auto bytes = testing::random_policy_bytes(small_config(), 1);
-  patch<uint16_t>(bytes, root_table(bytes), 0, 2);  // Policy.format_major
+  patch<uint16_t>(bytes, root_table(bytes), 0, 3);  // Policy.format_major
   LoadResult r = load(bytes);
   EXPECT_EQ(r.error, LoadError::kUnsupportedVersion);
-  EXPECT_NE(r.message.find("2.1"), std::string::npos) << r.message;
+  EXPECT_NE(r.message.find("3.0"), std::string::npos) << r.message;
   // A newer minor version is readable.
   bytes = testing::random_policy_bytes(small_config(), 1);
   patch<uint16_t>(bytes, root_table(bytes), 1, 7);
@@ -221,9 +266,33 @@ TEST(PolicyFile, NewerMajorVersionIsRefused) {
   EXPECT_EQ(newer_minor.policy->format_minor(), 7);
 }
 
+TEST(PolicyFile, FormatOneOneFilesLoadAsTheTransformerTheyAre) {
+  const NetworkConfig c = small_config();
+  const auto tensors = testing::random_tensors(c, 5);
+  const auto old_bytes = legacy_bytes(c, tensors, 1);
+  LoadResult old = load(old_bytes);
+  ASSERT_TRUE(old.ok()) << old.message;
+  EXPECT_EQ(old.policy->format_major(), 1);
+  EXPECT_EQ(old.policy->format_minor(), 1);
+  const TransformerConfig& t = old.policy->config().transformer();
+  EXPECT_EQ(t.d_model, 16);
+  EXPECT_EQ(t.layers, 2);
+  EXPECT_TRUE(t.condition_decoder);
+  // The same network as the current format's file: the same actions, bit for bit.
+  const auto new_bytes = serialize_policy(c, {}, tensors);
+  LoadResult current = load(new_bytes);
+  ASSERT_TRUE(current.ok()) << current.message;
+  EXPECT_EQ(current.policy->format_major(), kFormatMajor);
+  auto tokens = testing::random_tokens(5, c.features_per_token, 2);
+  std::vector<float> a(5), b(5);
+  auto sa = Session::create(old.policy, 5), sb = Session::create(current.policy, 5);
+  ASSERT_EQ(sa.session->act(tokens.data(), 5, a.data()), ActStatus::kOk);
+  ASSERT_EQ(sb.session->act(tokens.data(), 5, b.data()), ActStatus::kOk);
+  EXPECT_EQ(a, b);
+}
+
 TEST(PolicyFile, FormatOneZeroIsRefusedWithTheWayToUpgradeIt) {
-  auto bytes = testing::random_policy_bytes(small_config(), 1);
-  patch<uint16_t>(bytes, root_table(bytes), 1, 0);  // Policy.format_minor: a 1.0 file
+  auto bytes = legacy_bytes(small_config(), testing::random_tensors(small_config(), 1), 0);
   LoadResult r = load(bytes);
   EXPECT_EQ(r.error, LoadError::kUnsupportedVersion);
   EXPECT_NE(r.message.find("amorph upgrade"), std::string::npos) << r.message;
@@ -233,7 +302,7 @@ TEST(PolicyFile, FormatOneZeroIsRefusedWithTheWayToUpgradeIt) {
   ASSERT_TRUE(r.ok()) << r.message;
   EXPECT_EQ(r.policy->file_crc32(), 0u);  // not checked, not reported
   // The weights' own CRC is still checked for a 1.0 file.
-  patch<uint32_t>(bytes, root_table(bytes), 4, 0x12345678u);
+  patch<uint32_t>(bytes, root_table(bytes), 4, 0x12345678u, /*restamp=*/false);
   EXPECT_EQ(Policy::load_buffer(bytes.data(), bytes.size(), legacy).error,
             LoadError::kChecksumMismatch);
 }
@@ -244,13 +313,17 @@ TEST(PolicyFile, BadConfigurationsAreRefused) {
     uint32_t value;
     const char* expect;
   };
-  // NetworkConfig fields: 0 features, 2 d_model, 3 heads, 4 ff_dim, 5 layers, 6 outputs.
-  const Case cases[] = {{3, 3, "heads"},      {3, 0, "heads"},  {2, 0, "d_model"},
-                        {0, 0, "features"},   {4, 0, "ff_dim"}, {5, 1000, "layers"},
-                        {6, 0, "outputs"},    {2, 99999, "d_model"}};
+  // NetworkConfig fields 0 features, 6 outputs; TransformerConfig fields (+100 here) 0 d_model,
+  // 1 heads, 2 ff_dim, 3 layers.
+  const Case cases[] = {{101, 3, "heads"},    {101, 0, "heads"},  {100, 0, "d_model"},
+                        {0, 0, "features"},   {102, 0, "ff_dim"}, {103, 1000, "layers"},
+                        {6, 0, "outputs"},    {100, 99999, "d_model"}};
+  auto table_of = [](const std::vector<uint8_t>& bytes, int field) {
+    return field >= 100 ? architecture_table(bytes) : config_table(bytes);
+  };
   for (const Case& k : cases) {
     auto bytes = testing::random_policy_bytes(small_config(), 1);
-    patch<uint32_t>(bytes, config_table(bytes), k.field, k.value);
+    patch<uint32_t>(bytes, table_of(bytes, k.field), k.field % 100, k.value);
     LoadResult r = load(bytes);
     EXPECT_EQ(r.error, LoadError::kBadConfig) << k.expect << ": " << r.message;
     EXPECT_NE(r.message.find(k.expect), std::string::npos) << r.message;
@@ -258,26 +331,26 @@ TEST(PolicyFile, BadConfigurationsAreRefused) {
   auto bytes = testing::random_policy_bytes(small_config(), 1);
   patch<int8_t>(bytes, config_table(bytes), 11, 9);  // output_squash
   EXPECT_EQ(load(bytes).error, LoadError::kBadConfig);
-  // Finite but absurd scales and eps (fields 7 encoder_scale, 12 output_scale, 13 eps).
+  // Finite but absurd scales and eps (104 encoder_scale, 12 output_scale, 108 eps).
   const struct {
     int field;
     float value;
     const char* name;
-  } floats[] = {{7, NAN, "encoder_scale"},     {7, 0.0f, "encoder_scale"},
-                {7, -8.0f, "encoder_scale"},   {7, 1e4f, "encoder_scale"},
-                {12, 0.0f, "output_scale"},    {12, -1.0f, "output_scale"},
-                {12, 3e38f, "output_scale"},   {12, INFINITY, "output_scale"},
-                {13, 1e30f, "layer_norm_eps"}, {13, 0.0f, "layer_norm_eps"}};
+  } floats[] = {{104, NAN, "encoder_scale"},     {104, 0.0f, "encoder_scale"},
+                {104, -8.0f, "encoder_scale"},   {104, 1e4f, "encoder_scale"},
+                {12, 0.0f, "output_scale"},      {12, -1.0f, "output_scale"},
+                {12, 3e38f, "output_scale"},     {12, INFINITY, "output_scale"},
+                {108, 1e30f, "layer_norm_eps"},  {108, 0.0f, "layer_norm_eps"}};
   for (const auto& f : floats) {
     bytes = testing::random_policy_bytes(small_config(), 1);
-    patch<float>(bytes, config_table(bytes), f.field, f.value);
+    patch<float>(bytes, table_of(bytes, f.field), f.field % 100, f.value);
     const LoadResult bad = load(bytes);
     EXPECT_EQ(bad.error, LoadError::kBadConfig) << f.name << " = " << f.value;
     EXPECT_NE(bad.message.find(f.name), std::string::npos) << bad.message;
   }
   // A consistent change of layers that the tensors do not follow: a missing tensor.
   bytes = testing::random_policy_bytes(small_config(), 1);
-  patch<uint32_t>(bytes, config_table(bytes), 5, 3);
+  patch<uint32_t>(bytes, architecture_table(bytes), 3, 3);
   LoadResult r = load(bytes);
   EXPECT_EQ(r.error, LoadError::kMissingTensor);
   EXPECT_NE(r.message.find("layers.2."), std::string::npos) << r.message;
@@ -331,7 +404,7 @@ TEST(PolicyFile, ChecksumMismatchIsDetected) {
       << r.message;
   // Two heads made 4 (a valid configuration) without stamping the file's CRC again.
   bytes = testing::random_policy_bytes(small_config(), 1);
-  patch<uint32_t>(bytes, config_table(bytes), 3, 4u, /*restamp=*/false);
+  patch<uint32_t>(bytes, architecture_table(bytes), 1, 4u, /*restamp=*/false);
   r = load(bytes);
   EXPECT_EQ(r.error, LoadError::kChecksumMismatch);
   EXPECT_NE(r.message.find("file checksum mismatch"), std::string::npos) << r.message;

@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "amorph/session.h"
+#include "support/graph_calls.h"
 #include "support/kernel_names.h"
 #include "support/random_policy.h"
 
@@ -51,6 +52,23 @@ TEST_P(Realtime, ActAndBatchAreNonblocking) {
             ActStatus::kBadGraph);
   tokens[3] = NAN;
   ASSERT_EQ(s.session->act(tokens.data(), 4, actions.data()), ActStatus::kNonFiniteInput);
+}
+
+TEST_P(Realtime, SmpCallsAreNonblocking) {
+  for (SmpMessages m : {SmpMessages::kBothWays, SmpMessages::kBottomUp, SmpMessages::kTopDown,
+                        SmpMessages::kNone})
+    for (bool critic : {false, true}) {
+      const NetworkConfig c = testing::small_smp_config(m, critic);
+      auto bytes = testing::random_policy_bytes(c, 2);
+      LoadOptions o;
+      o.kernels = GetParam();
+      auto r = Policy::load_buffer(bytes.data(), bytes.size(), o);
+      if (!r.ok()) GTEST_SKIP() << r.message;
+      auto s = Session::create(r.policy, 25, 5);
+      ASSERT_TRUE(s.ok());
+      testing::GraphCalls calls(25, 5, c.features_per_token, c.outputs_per_token, 3);
+      EXPECT_TRUE(calls.run(*s.session));
+    }
 }
 
 INSTANTIATE_TEST_SUITE_P(AllKernels, Realtime,

@@ -64,29 +64,29 @@ std::vector<ConfigCase> config_cases() {
   critic.output_squash = OutputSquash::kIdentity;
   cases.push_back({"paper_critic", critic});
   NetworkConfig small = paper;
-  small.d_model = 32;
-  small.heads = 4;
-  small.ff_dim = 48;
-  small.layers = 2;
-  small.encoder_scale = std::sqrt(32.0f);
+  small.transformer().d_model = 32;
+  small.transformer().heads = 4;
+  small.transformer().ff_dim = 48;
+  small.transformer().layers = 2;
+  small.transformer().encoder_scale = std::sqrt(32.0f);
   cases.push_back({"small_4_heads", small});
   NetworkConfig pre = small;
-  pre.norm_placement = NormPlacement::kPreNorm;
-  pre.final_norm = false;
-  pre.condition_decoder = false;
+  pre.transformer().norm_placement = NormPlacement::kPreNorm;
+  pre.transformer().final_norm = false;
+  pre.transformer().condition_decoder = false;
   cases.push_back({"pre_norm_plain_decoder", pre});
   NetworkConfig odd = small;
   odd.features_per_token = 21;
-  odd.d_model = 24;
-  odd.heads = 3;
-  odd.ff_dim = 40;
-  odd.layers = 1;
+  odd.transformer().d_model = 24;
+  odd.transformer().heads = 3;
+  odd.transformer().ff_dim = 40;
+  odd.transformer().layers = 1;
   odd.outputs_per_token = 3;
   odd.output_scale = 2.5f;
-  odd.encoder_scale = 1.0f;
+  odd.transformer().encoder_scale = 1.0f;
   cases.push_back({"odd_sizes_three_outputs", odd});
   NetworkConfig none = small;
-  none.layers = 0;
+  none.transformer().layers = 0;
   cases.push_back({"no_layers", none});
   return cases;
 }
@@ -156,8 +156,8 @@ TEST(Session, AttentionWeightsMatchReference) {
     std::vector<float> robot_tokens(tokens.begin() + row * 19, tokens.begin() + (row + n) * 19);
     std::vector<std::vector<Matrix>> expected;
     ref.forward(as_matrix(robot_tokens, n, 19), &expected);
-    for (int l = 0; l < c.layers; ++l)
-      for (int h = 0; h < c.heads; ++h) {
+    for (int l = 0; l < c.transformer().layers; ++l)
+      for (int h = 0; h < c.transformer().heads; ++h) {
         auto e = flatten(expected[l][h]);
         EXPECT_TRUE(all_close(attention.data() + offset, e, e.size(), 1e-5))
             << "layer " << l << " head " << h;
@@ -220,7 +220,7 @@ TEST(Session, AGraphIsCheckedAndTheTransformerIgnoresIt) {
   std::vector<float> out(14, 42.0f);
   for (const std::vector<int>& bad :
        {std::vector<int>{0, 0, 1, 2, 0, 4, 5}, std::vector<int>{-1, 0, 3, 2, 0, 4, 5},
-        std::vector<int>{-1, 0, 1, -1, 0, 4, 5}, std::vector<int>{-2, 0, 1, 2, 0, 4, 5}}) {
+        std::vector<int>{-1, 0, 1, -1, 0, 4, 5}, std::vector<int>{-3, 0, 1, 2, 0, 4, 5}}) {
     EXPECT_EQ(s.session->act(tokens.data(), bad.data(), 7, out.data()), ActStatus::kBadGraph);
   }
   EXPECT_EQ(s.session->act(tokens.data(), static_cast<const int*>(nullptr), 7, out.data()),
@@ -245,10 +245,11 @@ TEST(BodyGraph, ParsesListsAndRefusesWhatIsNotAPreorderTree) {
   EXPECT_EQ(parse_parents("-1,0,1,2,0,4,5", &p), "");
   EXPECT_EQ(p, (std::vector<int>{-1, 0, 1, 2, 0, 4, 5}));
   EXPECT_EQ(parse_parents("-1", &p), "");
+  EXPECT_EQ(parse_parents("-2,0,1", &p), "");  // a flipped root (SMP's flipped walkers)
   EXPECT_EQ(line_graph(4), (std::vector<int>{-1, 0, 1, 2}));
   EXPECT_EQ(star_graph(4), (std::vector<int>{-1, 0, 0, 0}));
   for (const char* bad : {"", "0", "-1,1", "-1,0,x", "-1,,0", "-1,0,", "-1, 0", "-1,99999999999",
-                          "-1,0,2", "-2,0"})
+                          "-1,0,2", "-3,0", "-2,-2"})
     EXPECT_NE(parse_parents(bad, &p), "") << "'" << bad << "'";
   EXPECT_FALSE(is_preorder_tree(nullptr, 3));
   EXPECT_FALSE(is_preorder_tree(p.data(), 0));

@@ -18,15 +18,38 @@ inline NetworkConfig paper_actor_config() {
   NetworkConfig c;
   c.features_per_token = 19;
   c.token_layout = "smp-limb-19";
-  c.d_model = 128;
-  c.heads = 2;
-  c.ff_dim = 256;
-  c.layers = 3;
+  c.transformer().d_model = 128;
+  c.transformer().heads = 2;
+  c.transformer().ff_dim = 256;
+  c.transformer().layers = 3;
   c.outputs_per_token = 1;
-  c.encoder_scale = std::sqrt(128.0f);
-  c.final_norm = true;
-  c.condition_decoder = true;
+  c.transformer().encoder_scale = std::sqrt(128.0f);
+  c.transformer().final_norm = true;
+  c.transformer().condition_decoder = true;
   c.output_squash = OutputSquash::kTanh;
+  return c;
+}
+
+// A small SMP (the reference's layout, narrower): 19 state features, msg_dim 8, up 16,
+// bases 24-20; a critic's tokens carry the limb's action too, and it has two Q heads.
+inline NetworkConfig small_smp_config(SmpMessages messages, bool critic,
+                                      GraphKind graph = GraphKind::kMorphology,
+                                      int max_children = 3) {
+  NetworkConfig c;
+  c.features_per_token = critic ? 20 : 19;
+  c.token_layout = critic ? "smp-limb-19+action" : "smp-limb-19";
+  c.outputs_per_token = critic ? 2 : 1;
+  c.output_squash = critic ? OutputSquash::kIdentity : OutputSquash::kTanh;
+  c.output_scale = critic ? 1.0f : 0.8f;
+  SmpConfig& s = c.architecture.emplace<SmpConfig>();
+  s.messages = messages;
+  s.graph = graph;
+  s.msg_dim = 8;
+  s.max_children = max_children;
+  s.up_hidden = 16;
+  s.mlp_hidden1 = 24;
+  s.mlp_hidden2 = 20;
+  s.action_features = critic ? 1 : 0;
   return c;
 }
 

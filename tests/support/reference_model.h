@@ -27,19 +27,19 @@ class ReferenceModel {
   Matrix forward(const Matrix& tokens,
                  std::vector<std::vector<Matrix>>* attention = nullptr) const {
     const int n = static_cast<int>(tokens.size());
-    const int D = c_.d_model;
+    const int D = c_.transformer().d_model;
     Matrix h = linear(tokens, "encoder.weight", "encoder.bias");
     for (auto& row : h)
-      for (double& v : row) v *= c_.encoder_scale;
-    if (attention) attention->assign(c_.layers, {});
-    for (int l = 0; l < c_.layers; ++l) {
+      for (double& v : row) v *= c_.transformer().encoder_scale;
+    if (attention) attention->assign(c_.transformer().layers, {});
+    for (int l = 0; l < c_.transformer().layers; ++l) {
       const std::string p = "layers." + std::to_string(l) + ".";
-      const bool pre = c_.norm_placement == NormPlacement::kPreNorm;
+      const bool pre = c_.transformer().norm_placement == NormPlacement::kPreNorm;
       Matrix a_in = pre ? layer_norm(h, p + "norm1_weight", p + "norm1_bias") : h;
       Matrix qkv = linear(a_in, p + "in_proj_weight", p + "in_proj_bias");
-      const int dh = D / c_.heads;
+      const int dh = D / c_.transformer().heads;
       Matrix ctx(n, std::vector<double>(D, 0.0));
-      for (int hd = 0; hd < c_.heads; ++hd) {
+      for (int hd = 0; hd < c_.transformer().heads; ++hd) {
         Matrix probs(n, std::vector<double>(n));
         for (int i = 0; i < n; ++i) {
           double mx = -1e300;
@@ -70,8 +70,8 @@ class ReferenceModel {
       add(h, linear(hidden, p + "linear2_weight", p + "linear2_bias"));
       if (!pre) h = layer_norm(h, p + "norm2_weight", p + "norm2_bias");
     }
-    if (c_.final_norm) h = layer_norm(h, "final_norm.weight", "final_norm.bias");
-    if (c_.condition_decoder)
+    if (c_.transformer().final_norm) h = layer_norm(h, "final_norm.weight", "final_norm.bias");
+    if (c_.transformer().condition_decoder)
       for (int i = 0; i < n; ++i) h[i].insert(h[i].end(), tokens[i].begin(), tokens[i].end());
     Matrix y = linear(h, "decoder.weight", "decoder.bias");
     for (auto& row : y)
@@ -104,8 +104,9 @@ class ReferenceModel {
       mean /= row.size();
       for (double v : row) var += (v - mean) * (v - mean);
       var /= row.size();
+      const double eps = c_.transformer().layer_norm_eps;
       for (size_t k = 0; k < row.size(); ++k)
-        row[k] = (row[k] - mean) / std::sqrt(var + c_.layer_norm_eps) * W.data[k] + B.data[k];
+        row[k] = (row[k] - mean) / std::sqrt(var + eps) * W.data[k] + B.data[k];
     }
     return y;
   }

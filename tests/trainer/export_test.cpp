@@ -40,13 +40,13 @@ std::shared_ptr<const Policy> load(const std::vector<uint8_t>& bytes, KernelChoi
 
 NetworkConfig small_pre_norm() {
   NetworkConfig c = paper_actor_config(21, 2.0f);
-  c.d_model = 32;
-  c.heads = 4;
-  c.ff_dim = 48;
-  c.layers = 2;
-  c.encoder_scale = std::sqrt(32.0f);
-  c.norm_placement = NormPlacement::kPreNorm;
-  c.final_norm = false;
+  c.transformer().d_model = 32;
+  c.transformer().heads = 4;
+  c.transformer().ff_dim = 48;
+  c.transformer().layers = 2;
+  c.transformer().encoder_scale = std::sqrt(32.0f);
+  c.transformer().norm_placement = NormPlacement::kPreNorm;
+  c.transformer().final_norm = false;
   return c;
 }
 
@@ -156,7 +156,7 @@ TEST(Export, MetadataAndImportRoundTrip) {
 TEST(Export, ImportRefusesAnotherConfiguration) {
   const TransformerModel model = make_model(paper_actor_config());
   NetworkConfig other = paper_actor_config();
-  other.ff_dim = 128;
+  other.transformer().ff_dim = 128;
   auto policy = load(testing::random_policy_bytes(other, 1), KernelChoice::kAuto);
   ASSERT_TRUE(policy);
   std::vector<float> params(model.param_floats);

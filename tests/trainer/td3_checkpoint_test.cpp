@@ -255,7 +255,7 @@ TEST(Td3Start, RefusesBadStarts) {
   r = Trainer::create(tiny_config({"walker_2_main", "walker_2_main"}), 1);
   EXPECT_EQ(r.error, TrainError::kIncompatibleEnvs) << r.message;
   c = tiny_config({"walker_2_main"});
-  c.actor.heads = 3;  // does not divide 16
+  c.actor.transformer().heads = 3;  // does not divide 16
   r = Trainer::create(c, 1);
   EXPECT_EQ(r.error, TrainError::kBadConfig) << r.message;
   EXPECT_EQ(Trainer::create(tiny_config({"walker_2_main"}), 0).error, TrainError::kBadConfig);

@@ -60,7 +60,7 @@ TEST(Td3Cli, TrainWritesEveryOutputAndEvalReadsThePolicy) {
             (std::vector<std::string>{"hopper_3", "walker_2_main"}));
   EXPECT_GE(p.policy->metadata().training_steps, 200u);
   EXPECT_EQ(p.policy->metadata().created_utc.size(), 20u);
-  EXPECT_EQ(p.policy->config().d_model, 16);
+  EXPECT_EQ(p.policy->config().transformer().d_model, 16);
 
   // Eval: deterministic, so two runs with one seed agree; JSON carries every episode.
   const std::string eval = kAmorph + " eval --policy " + policy_path(dir) +

@@ -23,7 +23,7 @@ TEST(Td3Config, EverySettableFieldRoundTripsThroughItsText) {
   ASSERT_EQ(set_field(a, "recompute_kinematics", "true"), "");
   ASSERT_EQ(set_field(a, "seed", "123456789"), "");
   EXPECT_EQ(a.start_timesteps, 10000);
-  EXPECT_EQ(a.actor.norm_placement, NormPlacement::kPreNorm);
+  EXPECT_EQ(a.actor.transformer().norm_placement, NormPlacement::kPreNorm);
   EXPECT_TRUE(a.env_options.recompute_kinematics_after_step);
   TrainConfig b = paper_config();
   b.envs = a.envs;
@@ -40,9 +40,9 @@ TEST(Td3Config, EverySettableFieldRoundTripsThroughItsText) {
 TEST(Td3Config, DModelSetsTheEncoderScaleUnlessOverridden) {
   TrainConfig c = paper_config();
   ASSERT_EQ(set_field(c, "d_model", "64"), "");
-  EXPECT_FLOAT_EQ(c.actor.encoder_scale, 8.0f);
+  EXPECT_FLOAT_EQ(c.actor.transformer().encoder_scale, 8.0f);
   ASSERT_EQ(set_field(c, "encoder_scale", "3"), "");
-  EXPECT_FLOAT_EQ(c.actor.encoder_scale, 3.0f);
+  EXPECT_FLOAT_EQ(c.actor.transformer().encoder_scale, 3.0f);
 }
 
 TEST(Td3Config, BadValuesAreRefusedNamingTheField) {
@@ -65,7 +65,7 @@ TEST(Td3Config, ValidateNamesWhatIsWrong) {
   EXPECT_NE(validate(c).find("no training envs"), std::string::npos);
   c.envs = {"walker_2_main"};
   EXPECT_EQ(validate(c), "");
-  c.actor.heads = 3;
+  c.actor.transformer().heads = 3;
   EXPECT_NE(validate(c).find("heads"), std::string::npos);
 }
 

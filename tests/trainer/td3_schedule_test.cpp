@@ -243,12 +243,12 @@ TEST(Td3Schedule, PaperDefaultsAreTheReferenceValues) {
   EXPECT_DOUBLE_EQ(c.td3.grad_clip, 0.1);
   EXPECT_EQ(c.max_episode_steps, 1000);
   EXPECT_EQ(c.rb_max, 10000000);
-  EXPECT_EQ(c.actor.d_model, 128);
-  EXPECT_EQ(c.actor.layers, 3);
-  EXPECT_EQ(c.actor.heads, 2);
-  EXPECT_EQ(c.actor.ff_dim, 256);
-  EXPECT_TRUE(c.actor.final_norm);
-  EXPECT_TRUE(c.actor.condition_decoder);
+  EXPECT_EQ(c.actor.transformer().d_model, 128);
+  EXPECT_EQ(c.actor.transformer().layers, 3);
+  EXPECT_EQ(c.actor.transformer().heads, 2);
+  EXPECT_EQ(c.actor.transformer().ff_dim, 256);
+  EXPECT_TRUE(c.actor.transformer().final_norm);
+  EXPECT_TRUE(c.actor.transformer().condition_decoder);
   EXPECT_TRUE(c.collection.continue_finished_envs);
   EXPECT_TRUE(c.collection.post_reset_next_obs);
   EXPECT_FALSE(c.collection.count_episode_end_step);

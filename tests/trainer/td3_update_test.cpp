@@ -20,11 +20,11 @@ using testing::all_close;
 
 NetworkConfig small_actor() {
   NetworkConfig c = paper_actor_config(19);
-  c.d_model = 16;
-  c.heads = 2;
-  c.ff_dim = 24;
-  c.layers = 2;
-  c.encoder_scale = 4.0f;
+  c.transformer().d_model = 16;
+  c.transformer().heads = 2;
+  c.transformer().ff_dim = 24;
+  c.transformer().layers = 2;
+  c.transformer().encoder_scale = 4.0f;
   return c;
 }
 

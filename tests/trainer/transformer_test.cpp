@@ -30,15 +30,15 @@ NetworkConfig small_config(bool pre_norm, bool final_norm, bool condition, bool 
   NetworkConfig c;
   c.features_per_token = 5;
   c.token_layout = "test-5";
-  c.d_model = 8;
-  c.heads = 2;
-  c.ff_dim = 12;
-  c.layers = 2;
+  c.transformer().d_model = 8;
+  c.transformer().heads = 2;
+  c.transformer().ff_dim = 12;
+  c.transformer().layers = 2;
   c.outputs_per_token = 1;
-  c.encoder_scale = std::sqrt(8.0f);
-  c.norm_placement = pre_norm ? NormPlacement::kPreNorm : NormPlacement::kPostNorm;
-  c.final_norm = final_norm;
-  c.condition_decoder = condition;
+  c.transformer().encoder_scale = std::sqrt(8.0f);
+  c.transformer().norm_placement = pre_norm ? NormPlacement::kPreNorm : NormPlacement::kPostNorm;
+  c.transformer().final_norm = final_norm;
+  c.transformer().condition_decoder = condition;
   c.output_squash = tanh ? OutputSquash::kTanh : OutputSquash::kIdentity;
   c.output_scale = tanh ? 1.5f : 1.0f;
   return c;
@@ -114,10 +114,11 @@ TEST(EncoderLayer, BackwardMatchesFiniteDifferences) {
       TransformerParams<double> p = bind_params(model, params.data());
       TransformerParams<double> g = bind_params(model, grads.data());
       TransformerWorkspace<double> ws(model, B, L);
-      const EncoderLayerDims dims{B, L, c.d_model, c.heads, c.ff_dim, pre_norm, c.layer_norm_eps};
+      const TransformerConfig& t = c.transformer();
+      const EncoderLayerDims dims{B, L, t.d_model, t.heads, t.ff_dim, pre_norm, t.layer_norm_eps};
       const int N = B * L;
       std::mt19937_64 rng(3);
-      Vec x = normal_vector(static_cast<size_t>(N) * c.d_model, rng);
+      Vec x = normal_vector(static_cast<size_t>(N) * c.transformer().d_model, rng);
       Vec R = normal_vector(x.size(), rng), dx(x.size(), 0.0);
       const EncoderLayerActivations<double>& acts = ws.layers[0];
       encoder_layer_forward<double>(acts, x.data(), p.layers[0], dims);
@@ -183,7 +184,7 @@ TEST(Network, OtherConfigurationsGradientsMatchFiniteDifferences) {
   check_network_gradients(small_config(true, false, true, false), 1, 1);
   NetworkConfig three_out = small_config(false, true, true, false);
   three_out.outputs_per_token = 3;
-  three_out.heads = 4;
+  three_out.transformer().heads = 4;
   check_network_gradients(three_out, 2, 3);
 }
 
@@ -319,7 +320,7 @@ TEST(Init, IsSeeded) {
 
 TEST(Errors, BadConfigurationsAndSizesAreNamed) {
   NetworkConfig c = small_config(false, true, true, true);
-  c.heads = 3;
+  c.transformer().heads = 3;
   try {
     make_model(c);
     FAIL() << "no exception";
@@ -330,7 +331,7 @@ TEST(Errors, BadConfigurationsAndSizesAreNamed) {
   c.output_scale = 0;
   EXPECT_THROW(make_model(c), std::invalid_argument);
   c = small_config(false, true, true, true);
-  c.layers = 0;
+  c.transformer().layers = 0;
   EXPECT_THROW(make_model(c), std::invalid_argument);
 
   const TransformerModel model = make_model(small_config(false, true, true, true));

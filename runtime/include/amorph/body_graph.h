@@ -1,8 +1,10 @@
 // A robot's body graph, as amorph passes it everywhere (Session::act with parents, the policy
 // node from morphology_t, `amorph act --parents`): parents[i] is limb i's parent, the limbs in
-// pre-order with the torso first, so parents[0] == -1 and 0 <= parents[i] < i for every i > 0.
+// pre-order with the torso first, so parents[0] < 0 and 0 <= parents[i] < i for every i > 0.
+// parents[0] is -1, or kFlippedRoot (-2): the SMP reference's mark for its flipped walkers, whose
+// torso hands its first child the message slot of the other end (docs/architectures.md).
 // Graph policies pass messages along it; the transformer attends every limb to every limb and
-// only checks it. Header-only, no allocation: usable on the hot path.
+// only checks it. Header-only; the functions marked noexcept allocate nothing (hot path).
 #pragma once
 
 #include <string>
@@ -10,12 +12,48 @@
 
 namespace amorph {
 
+inline constexpr int kNoParent = -1;
+inline constexpr int kFlippedRoot = -2;
+
 // True when parents[0..n) is such a tree (n >= 1).
 inline bool is_preorder_tree(const int* parents, int n) noexcept {
-  if (!parents || n < 1 || parents[0] != -1) return false;
+  if (!parents || n < 1 || (parents[0] != kNoParent && parents[0] != kFlippedRoot)) return false;
   for (int i = 1; i < n; ++i)
     if (parents[i] < 0 || parents[i] >= i) return false;
   return true;
+}
+
+// The graph a graph policy passes its messages along, made from the robot's own tree
+// (schemas/policy.fbs, GraphKind): the tree itself, every limb a child of the torso (star), the
+// chain 0-1-2-... in pre-order (line), or every limb linked to every other (full: not a tree).
+enum class GraphKind { kMorphology, kStar, kLine, kFull };
+inline constexpr GraphKind kAllGraphKinds[] = {GraphKind::kMorphology, GraphKind::kStar,
+                                               GraphKind::kLine, GraphKind::kFull};
+
+inline const char* to_string(GraphKind kind) noexcept {
+  switch (kind) {
+    case GraphKind::kMorphology: return "morphology";
+    case GraphKind::kStar: return "star";
+    case GraphKind::kLine: return "line";
+    case GraphKind::kFull: return "full";
+  }
+  return "?";
+}
+
+// The tree of a tree-shaped kind (morphology, star, line) for n limbs, written to out (n entries;
+// may be parents itself). parents[0] is kept (a flipped root stays flipped, as the reference
+// keeps it). Full is no tree: it copies parents.
+inline void tree_of_kind(GraphKind kind, const int* parents, int n, int* out) noexcept {
+  if (n < 1) return;
+  out[0] = parents[0];
+  for (int i = 1; i < n; ++i) {
+    switch (kind) {
+      case GraphKind::kStar: out[i] = 0; break;
+      case GraphKind::kLine: out[i] = i - 1; break;
+      case GraphKind::kMorphology:
+      case GraphKind::kFull: out[i] = parents[i]; break;
+    }
+  }
 }
 
 // The graphs a policy can be trained and run on, built from n limbs: the chain 0-1-2-... (line)
@@ -55,7 +93,8 @@ inline std::string parse_parents(const std::string& text, std::vector<int>* pare
     at = comma + 1;
   }
   if (!is_preorder_tree(parents->data(), static_cast<int>(parents->size())))
-    return "not a tree in pre-order (parents[0] must be -1 and 0 <= parents[i] < i)";
+    return "not a tree in pre-order (parents[0] must be -1, or -2 for a flipped root, and "
+           "0 <= parents[i] < i)";
   return "";
 }
 

@@ -1,4 +1,4 @@
-// Policy: one loaded, verified, immutable transformer network (an actor or a critic).
+// Policy: one loaded, verified, immutable network (an actor or a critic) of any architecture.
 //
 // What it is: the contents of a policy file (schemas/policy.fbs) after every check has passed,
 // with the weights repacked for the fastest kernel set this CPU supports. Sessions (session.h)
@@ -22,47 +22,22 @@
 #include <string_view>
 #include <vector>
 
+#include "amorph/network_config.h"
 #include "amorph/status.h"
 
 namespace amorph {
 
 // Current file format version written by this program. Readers refuse a larger major.
-inline constexpr uint16_t kFormatMajor = 1;
-inline constexpr uint16_t kFormatMinor = 1;
+inline constexpr uint16_t kFormatMajor = 2;
+inline constexpr uint16_t kFormatMinor = 0;
 inline constexpr size_t kMaxTokenLayoutChars = 64;  // NetworkConfig::token_layout
 // The largest policy file a reader accepts (checked before a byte is read).
 inline constexpr size_t kMaxPolicyFileBytes = size_t{1} << 31;
 
-enum class NormPlacement { kPostNorm, kPreNorm };
-enum class OutputSquash { kIdentity, kTanh };
-
-// The network's shape and options; see schemas/policy.fbs for the exact computation.
-struct NetworkConfig {
-  int features_per_token = 0;       // F: floats per limb token
-  std::string token_layout;         // name of the token contract ("smp-limb-19", ...)
-  int d_model = 0;                  // D
-  int heads = 0;                    // D % heads == 0
-  int ff_dim = 0;                   // FF
-  int layers = 0;
-  int outputs_per_token = 0;        // O
-  float encoder_scale = 1.0f;       // sqrt(D) in the paper
-  NormPlacement norm_placement = NormPlacement::kPostNorm;
-  bool final_norm = false;
-  bool condition_decoder = false;   // decoder input is concat(h, token): D + F wide
-  OutputSquash output_squash = OutputSquash::kIdentity;
-  float output_scale = 1.0f;
-  float layer_norm_eps = 1e-5f;
-
-  int decoder_inputs() const { return d_model + (condition_decoder ? features_per_token : 0); }
-  // Multiply-adds x 2 for one call on n tokens in one robot (the GFLOP/s numerator).
-  double flops(int n_tokens) const;
-  int64_t parameter_count() const;
-};
-
 // The range checks every loaded configuration passes (the ranges named in schemas/policy.fbs:
 // sizes, heads dividing d_model, scales and eps finite and within bounds, a short printable token
-// layout): an empty string when valid, else what is wrong ("heads = 3: must divide d_model").
-// Writers call it before they build a network.
+// layout, the architecture's own rules): an empty string when valid, else what is wrong
+// ("heads = 3: must divide d_model"). Writers call it before they build a network.
 std::string validate_config(const NetworkConfig& config);
 
 struct PolicyMetadata {
@@ -91,8 +66,11 @@ struct LoadResult {
   bool ok() const { return policy != nullptr; }
 };
 
-// Internal: the weights laid out for the chosen kernel set (runtime/src/).
-struct PackedWeights;
+namespace detail {
+// Internal: one architecture's network, its weights laid out for the chosen kernel set
+// (runtime/src/network.h).
+class Network;
+}  // namespace detail
 
 // Which kernel set packs and runs the weights. kAuto picks the fastest this CPU supports, unless
 // the environment variable AMORPH_KERNELS names one ("reference", "avx2", "avx512").
@@ -127,7 +105,8 @@ class Policy {
   // The kernel set the weights were packed for ("avx512", "avx2", "reference").
   const char* kernel_name() const;
 
-  const PackedWeights& packed() const { return *packed_; }
+  // Internal: what Session runs.
+  const detail::Network& network() const { return *network_; }
 
   ~Policy();
   Policy(const Policy&) = delete;
@@ -144,7 +123,7 @@ class Policy {
   size_t file_size_ = 0;
   std::unique_ptr<float[], void (*)(float*)> file_copy_;  // 64-byte aligned copy of the file
   std::vector<TensorView> tensors_;
-  std::unique_ptr<PackedWeights> packed_;
+  std::unique_ptr<const detail::Network> network_;
 };
 
 // CRC-32 (IEEE 802.3 polynomial, reflected, as zlib.crc32); `crc` chains calls (start at 0).

@@ -4,10 +4,14 @@
 // most robots per call) it will serve, then calls act() every control step.
 //
 // Real-time contract: after create(), act() and act_batch() allocate no memory, take no locks,
-// make no system calls and throw nothing, for every limb count from 1 to max_limbs (proved by
-// tests/runtime/no_alloc_test.cpp and by the RealtimeSanitizer build). Their cost depends only on
-// the limb counts, not on the token values. On any status other than kOk the output buffers are
-// left untouched.
+// make no system calls and throw nothing, for every architecture, every limb count from 1 to
+// max_limbs and every graph (proved by tests/runtime/no_alloc_test.cpp and by the
+// RealtimeSanitizer build). Their cost depends only on the limb counts and graphs, not on the
+// token values. On any status other than kOk the action buffer is left untouched.
+//
+// Graphs: graph policies (SMP) pass messages along each robot's body graph, given as parents
+// (amorph/body_graph.h). A policy on the morphology graph needs it (kMissingGraph without);
+// on the star or line graph it is made from the limb count. The transformer ignores it.
 //
 // Ownership: a Session keeps its Policy alive (shared_ptr). Caller buffers are only read or
 // written during the call.
@@ -35,11 +39,13 @@ class Session {
                               int max_robots = 1);
   static constexpr size_t kMaxScratchBytes = size_t{1} << 30;
   // The scratch create() would allocate, in floats (sizes >= 1; computes, allocates nothing).
-  static size_t scratch_floats(const NetworkConfig& config, int max_limbs, int max_robots);
+  static size_t scratch_floats(const Policy& policy, int max_limbs, int max_robots);
 
   // One robot: tokens (n_limbs x F, row-major, limb order as the robot defines it) in,
   // actions (n_limbs x O) out. Optional: attention (layers x heads x n_limbs x n_limbs), the
-  // softmax weights, row = the attending limb, column = the attended one.
+  // softmax weights, row = the attending limb, column = the attended one (transformer only;
+  // other architectures write nothing there). A graph policy on the morphology graph refuses
+  // this call (kMissingGraph): use the overload with parents.
   ActStatus act(const float* tokens, int n_limbs, float* actions,
                 float* attention = nullptr) noexcept AMORPH_NONBLOCKING;
 
@@ -52,9 +58,10 @@ class Session {
                       float* attention = nullptr) noexcept AMORPH_NONBLOCKING;
 
   // The same with each robot's body graph: parents has n_limbs entries (act) or sum(limbs), each
-  // robot's in its own limb indices (act_batch); see amorph/body_graph.h. Graph policies need
-  // it; the transformer checks it (kBadGraph when it is not a pre-order tree) and otherwise
-  // ignores it, so its results equal the calls above.
+  // robot's in its own limb indices (act_batch); see amorph/body_graph.h. Every architecture
+  // checks it (kBadGraph when it is not a pre-order tree); graph policies pass their messages
+  // along it (kTooManyChildren when a limb has more children than the policy has slots); the
+  // transformer ignores it, so its results equal the calls above.
   ActStatus act(const float* tokens, const int* parents, int n_limbs, float* actions,
                 float* attention = nullptr) noexcept AMORPH_NONBLOCKING;
   ActStatus act_batch(const float* tokens, const int* parents, const int* limbs, int n_robots,
@@ -75,12 +82,14 @@ class Session {
 
  private:
   Session() = default;
-  struct Scratch;
+  ActStatus run(const float* tokens, const int* parents, const int* limbs, int n_robots,
+                float* actions, float* attention) noexcept AMORPH_NONBLOCKING;
   std::shared_ptr<const Policy> policy_;
   int max_limbs_ = 0, max_robots_ = 0;
   size_t scratch_floats_ = 0;
-  float* arena_ = nullptr;  // one aligned block, carved into the buffers below
-  std::unique_ptr<Scratch> scratch_;
+  float* arena_ = nullptr;  // one aligned block: the network's scratch, then out_, then ints_
+  float* out_ = nullptr;    // (T x O) the output, copied to the caller only when all is well
+  int* ints_ = nullptr;     // the network's integer scratch
 };
 
 struct SessionResult {

@@ -18,6 +18,8 @@ enum class ActStatus : int {
   kNonFiniteOutput,    // the network produced a NaN or infinity (finite weights, huge inputs)
   kNullArgument,       // a required pointer was null
   kBadGraph,           // parents given, but not a pre-order tree (amorph/body_graph.h)
+  kMissingGraph,       // a graph policy on the morphology graph called without parents
+  kTooManyChildren,    // a limb has more children than the graph policy's max_children
 };
 
 // Why a policy file or a session could not be made.

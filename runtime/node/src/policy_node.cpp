@@ -27,12 +27,13 @@ std::string set_realtime_priority(int priority) {
   return "";
 }
 
-size_t node_memory_bytes(const NetworkConfig& c, const NodeOptions& o) {
+size_t node_memory_bytes(const Policy& policy, const NodeOptions& o) {
+  const NetworkConfig& c = policy.config();
   const size_t slots = static_cast<size_t>(o.max_robots), limbs = static_cast<size_t>(o.max_limbs);
   const size_t token_floats = slots * limbs * static_cast<size_t>(c.features_per_token);
   // The board keeps three buffers per slot, the inference step one more copy, plus the session.
   return sizeof(float) * (4 * token_floats +
-                          Session::scratch_floats(c, o.max_limbs, o.max_robots)) +
+                          Session::scratch_floats(policy, o.max_limbs, o.max_robots)) +
          slots * limbs * 64;  // actions, headers and wire messages: well under 64 bytes per limb
 }
 
@@ -59,7 +60,7 @@ NodeResult PolicyNode::create(std::shared_ptr<const Policy> policy, const NodeOp
   }
   // Every buffer's size is known before any is allocated: refuse a node that would not fit.
   const int F = policy->config().features_per_token;
-  const size_t node_bytes = node_memory_bytes(policy->config(), options);
+  const size_t node_bytes = node_memory_bytes(*policy, options);
   if (options.max_limbs > 4096 || options.max_robots > 4096 || node_bytes > kMaxNodeBytes) {
     r.error = "a node for " + std::to_string(options.max_robots) + " robots of " +
               std::to_string(options.max_limbs) + " limbs of " + std::to_string(F) +

@@ -13,15 +13,15 @@ NetworkConfig paper_actor_config(int state_features, float max_action) {
   c.token_layout = state_features == 19   ? "smp-limb-19"
                    : state_features == 21 ? "nervenet-limb-21"
                                           : "custom-" + std::to_string(state_features);
-  c.d_model = 128;
-  c.heads = 2;
-  c.ff_dim = 256;
-  c.layers = 3;
+  c.transformer().d_model = 128;
+  c.transformer().heads = 2;
+  c.transformer().ff_dim = 256;
+  c.transformer().layers = 3;
   c.outputs_per_token = 1;
-  c.encoder_scale = std::sqrt(128.0f);
-  c.norm_placement = NormPlacement::kPostNorm;
-  c.final_norm = true;
-  c.condition_decoder = true;
+  c.transformer().encoder_scale = std::sqrt(128.0f);
+  c.transformer().norm_placement = NormPlacement::kPostNorm;
+  c.transformer().final_norm = true;
+  c.transformer().condition_decoder = true;
   c.output_squash = OutputSquash::kTanh;
   c.output_scale = max_action;
   return c;

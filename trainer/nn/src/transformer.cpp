@@ -34,8 +34,10 @@ const TensorSlot& TransformerModel::slot(std::string_view name) const {
 
 std::string check_config(const NetworkConfig& c) {
   if (std::string why = validate_config(c); !why.empty()) return why;
+  const TransformerConfig* t = c.as<TransformerConfig>();
+  if (!t) return std::string("architecture ") + c.architecture_name() + ": not a transformer";
   // Stricter than a loadable file: the trainer needs a layer to learn and divides by the scale.
-  if (c.layers < 1) return "layers = " + std::to_string(c.layers) + ": must be in 1..64";
+  if (t->layers < 1) return "layers = " + std::to_string(t->layers) + ": must be in 1..64";
   if (c.output_scale == 0.0f)
     return "output_scale must be finite and nonzero (the tanh backward divides by it)";
   return "";
@@ -69,7 +71,8 @@ TransformerParams<T> bind_params(const TransformerModel& model, T* base) {
   p.base = base;
   p.encoder_weight = at("encoder.weight");
   p.encoder_bias = at("encoder.bias");
-  for (int i = 0; i < model.config.layers; ++i) {
+  const TransformerConfig& t = model.config.transformer();
+  for (int i = 0; i < t.layers; ++i) {
     const std::string pre = "layers." + std::to_string(i) + ".";
     EncoderLayerParams<T> l;
     l.attn.in_proj_weight = at(pre + "in_proj_weight");
@@ -86,7 +89,7 @@ TransformerParams<T> bind_params(const TransformerModel& model, T* base) {
     l.norm2_bias = at(pre + "norm2_bias");
     p.layers.push_back(l);
   }
-  if (model.config.final_norm) {
+  if (t.final_norm) {
     p.final_norm_weight = at("final_norm.weight");
     p.final_norm_bias = at("final_norm.bias");
   }
@@ -182,10 +185,11 @@ TransformerWorkspace<T>::TransformerWorkspace(const TransformerModel& model, int
     fail("workspace sizes must be >= 1, got max_batch " + std::to_string(max_batch) +
          ", max_limbs " + std::to_string(max_limbs));
   const NetworkConfig& c = model.config;
+  const TransformerConfig& t = c.transformer();
   const size_t N = static_cast<size_t>(max_batch) * max_limbs;
-  const size_t F = c.features_per_token, D = c.d_model, FF = c.ff_dim,
-               O = c.outputs_per_token, DI = c.decoder_inputs();
-  const size_t probs = static_cast<size_t>(max_batch) * c.heads * max_limbs * max_limbs;
+  const size_t F = c.features_per_token, D = t.d_model, FF = t.ff_dim, O = c.outputs_per_token,
+               DI = t.decoder_inputs(c.features_per_token);
+  const size_t probs = static_cast<size_t>(max_batch) * t.heads * max_limbs * max_limbs;
   const size_t LL = static_cast<size_t>(max_limbs) * max_limbs;
   // Two passes over the same carving: the first counts, the second hands out pointers.
   T* base = nullptr;
@@ -199,7 +203,7 @@ TransformerWorkspace<T>::TransformerWorkspace(const TransformerModel& model, int
     used = 0;
     input = take(N * F);
     encoded = take(N * D);
-    layers.assign(c.layers, {});
+    layers.assign(t.layers, {});
     for (EncoderLayerActivations<T>& l : layers) {
       l.norm1 = take(N * D);
       l.norm1_mean = take(N);
@@ -250,28 +254,29 @@ void transformer_forward(TransformerWorkspace<T>& ws, const TransformerModel& mo
          " is outside the workspace's 1.." + std::to_string(ws.max_batch()) + " x 1.." +
          std::to_string(ws.max_limbs()));
   const NetworkConfig& c = model.config;
-  const int N = B * L, F = c.features_per_token, D = c.d_model, O = c.outputs_per_token;
-  const int DI = c.decoder_inputs();
+  const TransformerConfig& t = c.transformer();
+  const int N = B * L, F = c.features_per_token, D = t.d_model, O = c.outputs_per_token;
+  const int DI = t.decoder_inputs(c.features_per_token);
   ws.batch = B;
   ws.limbs = L;
   if (input != ws.input) std::copy_n(input, static_cast<size_t>(N) * F, ws.input);
   linear_forward<T>(ws.encoded, ws.input, params.encoder_weight, params.encoder_bias, nullptr, N,
                     F, D);
-  scale_forward<T>(ws.encoded, ws.encoded, N * D, static_cast<T>(c.encoder_scale));
-  const EncoderLayerDims dims{B, L, D, c.heads, c.ff_dim,
-                              c.norm_placement == NormPlacement::kPreNorm, c.layer_norm_eps};
+  scale_forward<T>(ws.encoded, ws.encoded, N * D, static_cast<T>(t.encoder_scale));
+  const bool pre_norm = t.norm_placement == NormPlacement::kPreNorm;
+  const EncoderLayerDims dims{B, L, D, t.heads, t.ff_dim, pre_norm, t.layer_norm_eps};
   const T* h = ws.encoded;
-  for (int l = 0; l < c.layers; ++l) {
+  for (int l = 0; l < t.layers; ++l) {
     encoder_layer_forward<T>(ws.layers[l], h, params.layers[l], dims);
     h = encoder_layer_output(ws.layers[l], dims.pre_norm);
   }
-  if (c.final_norm) {
+  if (t.final_norm) {
     layernorm_forward<T>(ws.final_norm, ws.final_norm_mean, ws.final_norm_rstd, h,
                          params.final_norm_weight, params.final_norm_bias, N, D,
-                         static_cast<T>(c.layer_norm_eps));
+                         static_cast<T>(t.layer_norm_eps));
     h = ws.final_norm;
   }
-  if (c.condition_decoder) {
+  if (t.condition_decoder) {
     concat_forward<T>(ws.decoder_input, h, ws.input, N, D, F);
     h = ws.decoder_input;
   }
@@ -291,11 +296,12 @@ void transformer_backward(T* dinput, const TransformerParams<T>* grads,
   const NetworkConfig& c = model.config;
   const int B = ws.batch, L = ws.limbs;
   if (B < 1) fail("transformer_backward: the workspace holds no forward pass");
-  const int N = B * L, F = c.features_per_token, D = c.d_model, O = c.outputs_per_token;
-  const int DI = c.decoder_inputs();
+  const TransformerConfig& t = c.transformer();
+  const int N = B * L, F = c.features_per_token, D = t.d_model, O = c.outputs_per_token;
+  const int DI = t.decoder_inputs(c.features_per_token);
   const size_t nd = static_cast<size_t>(N) * D;
-  const EncoderLayerDims dims{B, L, D, c.heads, c.ff_dim,
-                              c.norm_placement == NormPlacement::kPreNorm, c.layer_norm_eps};
+  const bool pre_norm = t.norm_placement == NormPlacement::kPreNorm;
+  const EncoderLayerDims dims{B, L, D, t.heads, t.ff_dim, pre_norm, t.layer_norm_eps};
   const T scale = static_cast<T>(c.output_scale);
   if (c.output_squash == OutputSquash::kTanh) {
     zero(ws.ddecoder_out, static_cast<size_t>(N) * O);
@@ -304,14 +310,13 @@ void transformer_backward(T* dinput, const TransformerParams<T>* grads,
     scale_forward<T>(ws.ddecoder_out, doutput, N * O, scale);
   }
   // What the decoder read: the top of the stack, possibly with the tokens appended.
-  const T* top = c.final_norm ? ws.final_norm
-                              : (c.layers > 0 ? encoder_layer_output(ws.layers.back(),
-                                                                     dims.pre_norm)
-                                              : ws.encoded);
+  const T* top = t.final_norm  ? ws.final_norm
+                 : t.layers > 0 ? encoder_layer_output(ws.layers.back(), dims.pre_norm)
+                                : ws.encoded;
   T* cur = ws.dh[0];
   T* other = ws.dh[1];
   constexpr GradMode kOverwrite = GradMode::kOverwrite;
-  if (c.condition_decoder) {
+  if (t.condition_decoder) {
     linear_backward<T>(ws.ddecoder_input, grads ? grads->decoder_weight : nullptr,
                        grads ? grads->decoder_bias : nullptr, ws.ddecoder_out, ws.decoder_input,
                        params.decoder_weight, N, DI, O, kOverwrite);
@@ -322,7 +327,7 @@ void transformer_backward(T* dinput, const TransformerParams<T>* grads,
                        grads ? grads->decoder_bias : nullptr, ws.ddecoder_out, top,
                        params.decoder_weight, N, D, O, kOverwrite);
   }
-  if (c.final_norm) {
+  if (t.final_norm) {
     const T* below = encoder_layer_output(ws.layers.back(), dims.pre_norm);
     layernorm_backward<T>(other, grads ? grads->final_norm_weight : nullptr,
                           grads ? grads->final_norm_bias : nullptr, cur, below,
@@ -330,14 +335,14 @@ void transformer_backward(T* dinput, const TransformerParams<T>* grads,
                           kOverwrite);
     std::swap(cur, other);
   }
-  for (int l = c.layers - 1; l >= 0; --l) {
+  for (int l = t.layers - 1; l >= 0; --l) {
     const T* inp = l == 0 ? ws.encoded : encoder_layer_output(ws.layers[l - 1], dims.pre_norm);
     encoder_layer_backward<T>(other, grads ? &grads->layers[l] : nullptr, ws.scratch, cur,
                               ws.layers[l], inp, params.layers[l], dims, kOverwrite);
     std::swap(cur, other);
   }
   // encoded = encoder_scale * (input Wᵀ + b).
-  scale_forward<T>(cur, cur, static_cast<int>(nd), static_cast<T>(c.encoder_scale));
+  scale_forward<T>(cur, cur, static_cast<int>(nd), static_cast<T>(t.encoder_scale));
   linear_backward<T>(dinput, grads ? grads->encoder_weight : nullptr,
                      grads ? grads->encoder_bias : nullptr, cur, ws.input, params.encoder_weight,
                      N, F, D);
@@ -360,7 +365,8 @@ void init_reference(T* params, const TransformerModel& model, std::mt19937_64& r
     const TensorSlot& s = model.slot(name);
     std::fill_n(params + s.offset, s.count, value);
   };
-  const double D = c.d_model, F = c.features_per_token, FF = c.ff_dim;
+  const TransformerConfig& t = c.transformer();
+  const double D = t.d_model, F = c.features_per_token, FF = t.ff_dim;
   // nn.Linear default: kaiming_uniform_(a = sqrt(5)) gives bound 1/sqrt(fan_in) for the weight;
   // the bias uses the same bound.
   fill_uniform("encoder.weight", 0.1);
@@ -378,7 +384,7 @@ void init_reference(T* params, const TransformerModel& model, std::mt19937_64& r
     fill_value(std::string(norm) + "_bias", T(0));
   }
   // nn.TransformerEncoder deep-copies the layer: every layer starts equal to layer 0.
-  for (int l = 1; l < c.layers; ++l) {
+  for (int l = 1; l < t.layers; ++l) {
     const std::string to = "layers." + std::to_string(l) + ".";
     for (const TensorSlot& s : model.tensors)
       if (s.name.rfind("layers.0.", 0) == 0) {
@@ -386,7 +392,7 @@ void init_reference(T* params, const TransformerModel& model, std::mt19937_64& r
         std::copy_n(params + s.offset, s.count, params + dst.offset);
       }
   }
-  if (c.final_norm) {
+  if (t.final_norm) {
     fill_value("final_norm.weight", T(1));
     fill_value("final_norm.bias", T(0));
   }
@@ -417,24 +423,30 @@ void import_policy(T* params, const TransformerModel& model, const Policy& polic
   };
   if (a.features_per_token != b.features_per_token)
     differ("features_per_token", a.features_per_token, b.features_per_token);
-  if (a.d_model != b.d_model) differ("d_model", a.d_model, b.d_model);
-  if (a.heads != b.heads) differ("heads", a.heads, b.heads);
-  if (a.ff_dim != b.ff_dim) differ("ff_dim", a.ff_dim, b.ff_dim);
-  if (a.layers != b.layers) differ("layers", a.layers, b.layers);
+  const TransformerConfig* bt = b.as<TransformerConfig>();
+  if (!bt)
+    fail(std::string("import_policy: the policy is ") + b.architecture_name() +
+         ", the model a transformer");
+  const TransformerConfig& at = a.transformer();
+  if (at.d_model != bt->d_model) differ("d_model", at.d_model, bt->d_model);
+  if (at.heads != bt->heads) differ("heads", at.heads, bt->heads);
+  if (at.ff_dim != bt->ff_dim) differ("ff_dim", at.ff_dim, bt->ff_dim);
+  if (at.layers != bt->layers) differ("layers", at.layers, bt->layers);
   if (a.outputs_per_token != b.outputs_per_token)
     differ("outputs_per_token", a.outputs_per_token, b.outputs_per_token);
-  if (a.encoder_scale != b.encoder_scale) differ("encoder_scale", a.encoder_scale, b.encoder_scale);
-  if (a.norm_placement != b.norm_placement)
-    differ("norm_placement", static_cast<int>(a.norm_placement),
-           static_cast<int>(b.norm_placement));
-  if (a.final_norm != b.final_norm) differ("final_norm", a.final_norm, b.final_norm);
-  if (a.condition_decoder != b.condition_decoder)
-    differ("condition_decoder", a.condition_decoder, b.condition_decoder);
+  if (at.encoder_scale != bt->encoder_scale)
+    differ("encoder_scale", at.encoder_scale, bt->encoder_scale);
+  if (at.norm_placement != bt->norm_placement)
+    differ("norm_placement", static_cast<int>(at.norm_placement),
+           static_cast<int>(bt->norm_placement));
+  if (at.final_norm != bt->final_norm) differ("final_norm", at.final_norm, bt->final_norm);
+  if (at.condition_decoder != bt->condition_decoder)
+    differ("condition_decoder", at.condition_decoder, bt->condition_decoder);
   if (a.output_squash != b.output_squash)
     differ("output_squash", static_cast<int>(a.output_squash), static_cast<int>(b.output_squash));
   if (a.output_scale != b.output_scale) differ("output_scale", a.output_scale, b.output_scale);
-  if (a.layer_norm_eps != b.layer_norm_eps)
-    differ("layer_norm_eps", a.layer_norm_eps, b.layer_norm_eps);
+  if (at.layer_norm_eps != bt->layer_norm_eps)
+    differ("layer_norm_eps", at.layer_norm_eps, bt->layer_norm_eps);
   zero(params, model.param_floats);
   for (const TensorSlot& s : model.tensors) {
     const TensorView* t = policy.find_tensor(s.name);

@@ -13,6 +13,10 @@ namespace amorph::trainer {
 
 namespace {
 
+// The actor's transformer settings (what this trainer builds).
+TransformerConfig& tf(TrainConfig& c) { return c.actor.transformer(); }
+const TransformerConfig& tf(const TrainConfig& c) { return c.actor.transformer(); }
+
 using Kind = ConfigField::Kind;
 
 // The shortest text that reads back as exactly v ("0.1", not "0.10000000000000001"): what
@@ -150,38 +154,38 @@ const std::vector<Descriptor>& descriptors() {
     t.push_back({"token_layout", Kind::kString, "token contract (from the envs)",
                  [](const TrainConfig& c) { return c.actor.token_layout; }, nullptr});
     t.push_back({"d_model", Kind::kInteger, "transformer width (sets encoder_scale = sqrt)",
-                 [](const TrainConfig& c) { return std::to_string(c.actor.d_model); },
+                 [](const TrainConfig& c) { return std::to_string(tf(c).d_model); },
                  [](TrainConfig& c, const std::string& s) -> std::string {
                    int64_t v;
                    if (!parse_int(s, &v) || v < 1 || v > 4096)
                      return "d_model: '" + s + "' is not an integer in 1..4096";
-                   c.actor.d_model = static_cast<int>(v);
-                   c.actor.encoder_scale = std::sqrt(static_cast<float>(v));
+                   tf(c).d_model = static_cast<int>(v);
+                   tf(c).encoder_scale = std::sqrt(static_cast<float>(v));
                    return "";
                  }});
     t.push_back(nested_int<int>("layers", "encoder layers",
-                                [](TrainConfig& c) -> int& { return c.actor.layers; }, 1, 64));
+                                [](TrainConfig& c) -> int& { return tf(c).layers; }, 1, 64));
     t.push_back(nested_int<int>("heads", "attention heads (divide d_model)",
-                                [](TrainConfig& c) -> int& { return c.actor.heads; }, 1, 256));
+                                [](TrainConfig& c) -> int& { return tf(c).heads; }, 1, 256));
     t.push_back(nested_int<int>("ff_dim", "feed-forward width",
-                                [](TrainConfig& c) -> int& { return c.actor.ff_dim; }, 1, 65536));
+                                [](TrainConfig& c) -> int& { return tf(c).ff_dim; }, 1, 65536));
     t.push_back(nested_real("encoder_scale", "encoder output scale (sqrt(d_model) in the paper)",
-                            [](TrainConfig& c) -> float& { return c.actor.encoder_scale; }, 1e-6,
+                                [](TrainConfig& c) -> float& { return tf(c).encoder_scale; }, 1e-6,
                             1e6));
     t.push_back(nested_bool("final_norm", "LayerNorm after the encoder stack",
-                            [](TrainConfig& c) -> bool& { return c.actor.final_norm; }));
+                                [](TrainConfig& c) -> bool& { return tf(c).final_norm; }));
     t.push_back(nested_bool("condition_decoder", "decoder sees concat(h, token)",
-                            [](TrainConfig& c) -> bool& { return c.actor.condition_decoder; }));
+                                [](TrainConfig& c) -> bool& { return tf(c).condition_decoder; }));
     t.push_back({"norm_first", Kind::kBool, "pre-norm layers (the reference is post-norm)",
                  [](const TrainConfig& c) {
-                   return std::string(c.actor.norm_placement == NormPlacement::kPreNorm
+                   return std::string(tf(c).norm_placement == NormPlacement::kPreNorm
                                           ? "true"
                                           : "false");
                  },
                  [](TrainConfig& c, const std::string& s) -> std::string {
                    bool v;
                    if (!parse_bool(s, &v)) return "norm_first: '" + s + "' is not a boolean";
-                   c.actor.norm_placement = v ? NormPlacement::kPreNorm : NormPlacement::kPostNorm;
+                   tf(c).norm_placement = v ? NormPlacement::kPreNorm : NormPlacement::kPostNorm;
                    return "";
                  }});
     t.push_back(nested_real("max_action", "action bound (tanh times this)",
@@ -278,11 +282,11 @@ TrainConfig paper_config() {
 TrainConfig small_config() {
   TrainConfig c = paper_config();
   c.preset = "small";
-  c.actor.d_model = 64;
-  c.actor.layers = 2;
-  c.actor.heads = 2;
-  c.actor.ff_dim = 128;
-  c.actor.encoder_scale = std::sqrt(64.0f);
+  tf(c).d_model = 64;
+  tf(c).layers = 2;
+  tf(c).heads = 2;
+  tf(c).ff_dim = 128;
+  tf(c).encoder_scale = std::sqrt(64.0f);
   c.td3.lr = 3e-4;
   return c;
 }
@@ -317,9 +321,9 @@ int64_t replay_capacity(const TrainConfig& c, int num_envs) {
 
 std::string validate(const TrainConfig& c) {
   if (c.envs.empty()) return "no training envs";
-  if (c.actor.heads < 1 || c.actor.d_model % c.actor.heads != 0)
-    return "heads = " + std::to_string(c.actor.heads) + " does not divide d_model = " +
-           std::to_string(c.actor.d_model);
+  if (tf(c).heads < 1 || tf(c).d_model % tf(c).heads != 0)
+    return "heads = " + std::to_string(tf(c).heads) + " does not divide d_model = " +
+           std::to_string(tf(c).d_model);
   if (c.batch_size < 1) return "batch_size must be >= 1";
   if (c.td3.policy_freq < 1) return "policy_freq must be >= 1";
   if (c.max_episode_steps < 1) return "max_episode_steps must be >= 1";

@@ -84,7 +84,7 @@ struct NodeStats {
 };
 
 // The memory a node for these options allocates at create() [bytes], and the most it may.
-size_t node_memory_bytes(const NetworkConfig& config, const NodeOptions& options);
+size_t node_memory_bytes(const Policy& policy, const NodeOptions& options);
 inline constexpr size_t kMaxNodeBytes = size_t{1} << 30;
 
 class PolicyNode;
