@@ -24,6 +24,14 @@ const GraphKind* NetworkConfig::graph() const {
   return std::visit(Visitor{}, architecture);
 }
 
+int NetworkConfig::max_children() const {
+  struct Visitor {
+    int operator()(const TransformerConfig&) const { return 0; }
+    int operator()(const SmpConfig& s) const { return s.max_children; }
+  };
+  return std::visit(Visitor{}, architecture);
+}
+
 bool NetworkConfig::needs_graph() const {
   const GraphKind* g = graph();
   return g && *g == GraphKind::kMorphology;
@@ -81,14 +89,18 @@ std::unique_ptr<const Network> make_network(const Policy& policy, const KernelSe
 }
 
 std::string read_architecture(const fb::NetworkConfig& table, NetworkConfig& config) {
+  // A union's type may be stored without its table: each case checks.
+  auto read = [&](const auto* arch_table, auto& arch) -> std::string {
+    if (arch_table == nullptr) return "the architecture's table is missing";
+    return read_arch_table(*arch_table, arch);
+  };
   switch (table.architecture_type()) {
     case fb::Architecture::NONE: return "no architecture";
     case fb::Architecture::TransformerConfig:
-      return read_arch_table(*table.architecture_as_TransformerConfig(),
-                             config.architecture.emplace<TransformerConfig>());
+      return read(table.architecture_as_TransformerConfig(),
+                  config.architecture.emplace<TransformerConfig>());
     case fb::Architecture::SmpConfig:
-      return read_arch_table(*table.architecture_as_SmpConfig(),
-                             config.architecture.emplace<SmpConfig>());
+      return read(table.architecture_as_SmpConfig(), config.architecture.emplace<SmpConfig>());
   }
   return "architecture " + std::to_string(static_cast<int>(table.architecture_type())) +
          " is unknown to this reader";

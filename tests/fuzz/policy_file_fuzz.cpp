@@ -2,7 +2,9 @@
 // never a crash, a hang or undefined behaviour (run under AddressSanitizer and UBSan). Half the
 // inputs get their whole-file CRC stamped again first, so that mutations reach the checks
 // behind it (configuration ranges, tensor set and shapes, weights) instead of all stopping at
-// the checksum. A policy that loads is run once.
+// the checksum. A policy that loads is run on three limbs without a graph, as a chain and as a
+// star (graph policies read the graph; a flipped root too). Seeds: every architecture
+// (build/tests/runtime/runtime_policy_fuzz_seeds writes them).
 #include <cstdint>
 #include <cstdlib>
 #include <vector>
@@ -27,5 +29,8 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   std::vector<float> tokens(static_cast<size_t>(3 * F), 0.5f);
   std::vector<float> actions(static_cast<size_t>(3 * r.policy->config().outputs_per_token));
   s.session->act(tokens.data(), 3, actions.data());
+  const int chain[3] = {-1, 0, 1}, star[3] = {-2, 0, 0};
+  s.session->act(tokens.data(), chain, 3, actions.data());
+  s.session->act(tokens.data(), star, 3, actions.data());
   return 0;
 }

@@ -403,6 +403,47 @@ TEST_F(NodeMemq, AnnouncementsAreCheckedAndHoldObservationsToTheirBody) {
   EXPECT_EQ(node_->stats().announcements, 1u);
 }
 
+TEST(NodeSmp, AnswersEachRobotAlongItsOwnGraphAndRefusesGraphsThePolicyCannotRun) {
+  // An SMP policy on the morphology graph with two message slots per limb.
+  const NetworkConfig c = amorph::testing::small_smp_config(SmpMessages::kBothWays, false,
+                                                            GraphKind::kMorphology, 2);
+  auto bytes = amorph::testing::random_policy_bytes(c, 5);
+  LoadResult p = Policy::load_buffer(bytes.data(), bytes.size());
+  ASSERT_TRUE(p.ok()) << p.message;
+  auto lcm = std::make_unique<lcm::LCM>("memq://");
+  NodeResult r = PolicyNode::create(p.policy, NodeOptions{}, lcm.get());
+  ASSERT_TRUE(r.ok()) << r.error;
+  RobotClient client(lcm.get(), /*own_thread=*/false);
+  r.node->start();
+  const std::vector<int> walker = {-1, 0, 1, 2, 0, 4, 5}, chain = {-1, 0, 1, 2},
+                         star = {-1, 0, 0, 0, 0};
+  client.announce_body(amorph::testing::tree_announcement(1, walker, kF, 11));
+  client.announce_body(amorph::testing::tree_announcement(2, chain, kF, 12));
+  client.announce_body(amorph::testing::tree_announcement(3, star, kF, 13));  // 4 children
+  ASSERT_TRUE(eventually([&] {
+    return r.node->stats().morphology_drops[static_cast<int>(Drop::kUnsupportedGraph)] == 1;
+  }));
+  auto session = Session::create(p.policy, 7);
+  for (int step = 1; step <= 5; ++step)
+    for (const auto& [robot, tree] : {std::pair{1, walker}, std::pair{2, chain}}) {
+      const int n = static_cast<int>(tree.size());
+      auto tokens = amorph::testing::random_tokens(n, kF, 40 + step * 3 + robot);
+      client.observe(robot, step, n, kF, tokens);
+      auto a = client.wait_for(robot, step);
+      ASSERT_TRUE(a.has_value()) << "robot " << robot << " step " << step;
+      std::vector<float> want(static_cast<size_t>(n));
+      ASSERT_EQ(session.session->act(tokens.data(), tree.data(), n, want.data()), ActStatus::kOk);
+      EXPECT_TRUE(amorph::testing::all_close(a->actions, want, want.size(), 1e-6, 1e-6));
+    }
+  // The star never got a slot: its observations are unannounced.
+  client.observe(3, 1, 5, kF, amorph::testing::random_tokens(5, kF, 1));
+  ASSERT_TRUE(eventually([&] {
+    return r.node->stats().observation_drops[static_cast<int>(Drop::kUnannounced)] == 1;
+  }));
+  EXPECT_EQ(r.node->stats().announcements, 2u);
+  r.node->stop();
+}
+
 TEST_F(NodeMemq, StopsPromptlyWhenIdle) {
   start();
   std::this_thread::sleep_for(50ms);

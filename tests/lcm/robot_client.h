@@ -45,8 +45,12 @@ class RobotClient {
   // 1 + its id; pass another to restart it). Later observe() calls for it use this body.
   void announce(int32_t robot, int n_limbs, int F, int64_t incarnation = 0) {
     if (incarnation == 0) incarnation = 1 + robot;
-    bodies_[robot] = testing::chain_announcement(robot, n_limbs, F, incarnation);
-    publish_raw(node::kMorphologyChannel, encode(bodies_[robot]));
+    announce_body(testing::chain_announcement(robot, n_limbs, F, incarnation));
+  }
+  // Announces any body (tree_announcement); its observations carry its incarnation and hash.
+  void announce_body(const amorph_lcm::morphology_t& body) {
+    bodies_[body.robot_id] = body;
+    publish_raw(node::kMorphologyChannel, encode(body));
   }
   // Publishes one observation: tokens (n_limbs x F), with the incarnation and body hash of the
   // robot's announcement (none: incarnation 1 + id, the chain's hash).

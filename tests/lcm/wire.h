@@ -33,20 +33,29 @@ std::vector<uint8_t> encode_message(const M& m, const node::MessageKey* key) {
 
 // A test robot's body: a chain of n_limbs limbs ("limb0" the torso, each the next's parent) with
 // F features per limb, announced under `incarnation`.
-inline amorph_lcm::morphology_t chain_announcement(int32_t robot, int n_limbs, int F,
-                                                   int64_t incarnation) {
+// The announcement of a body of this tree (parents in pre-order), limbs named limb0, limb1, ...
+inline amorph_lcm::morphology_t tree_announcement(int32_t robot, const std::vector<int>& parents,
+                                                  int F, int64_t incarnation,
+                                                  const std::string& name = "tree") {
   amorph_lcm::morphology_t m{};
-  m.n_limbs = n_limbs;
+  m.n_limbs = static_cast<int>(parents.size());
   m.robot_id = robot;
   m.features_per_limb = F;
   m.incarnation = incarnation;
-  m.name = "chain_" + std::to_string(n_limbs);
-  for (int i = 0; i < n_limbs; ++i) {
+  m.name = name;
+  for (size_t i = 0; i < parents.size(); ++i) {
     m.limb_names.push_back("limb" + std::to_string(i));
-    m.parents.push_back(i - 1);
+    m.parents.push_back(parents[i]);
   }
   m.morphology_hash = node::morphology_hash(m.limb_names, m.parents, F);
   return m;
+}
+
+inline amorph_lcm::morphology_t chain_announcement(int32_t robot, int n_limbs, int F,
+                                                   int64_t incarnation) {
+  std::vector<int> chain;
+  for (int i = 0; i < n_limbs; ++i) chain.push_back(i - 1);
+  return tree_announcement(robot, chain, F, incarnation, "chain_" + std::to_string(n_limbs));
 }
 
 // The observation of the announced robot `a` at step `seq` with these tokens (n_limbs x F).

@@ -8,3 +8,8 @@ if(AMORPH_RTSAN)
 endif()
 amorph_test(runtime_policy_file_test LABEL runtime SOURCES policy_file_test.cpp
             LIBS amorph_runtime amorph_policy_fbs)
+
+# The policy-file fuzzer's seeds (tests/fuzz/seeds/policy_file), written by this tool.
+add_executable(runtime_policy_fuzz_seeds fuzz_seeds_main.cpp)
+target_link_libraries(runtime_policy_fuzz_seeds PRIVATE amorph_runtime)
+target_include_directories(runtime_policy_fuzz_seeds PRIVATE ${PROJECT_SOURCE_DIR}/tests)

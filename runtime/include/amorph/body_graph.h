@@ -7,6 +7,7 @@
 // only checks it. Header-only; the functions marked noexcept allocate nothing (hot path).
 #pragma once
 
+#include <algorithm>
 #include <string>
 #include <vector>
 
@@ -54,6 +55,22 @@ inline void tree_of_kind(GraphKind kind, const int* parents, int n, int* out) no
       case GraphKind::kFull: out[i] = parents[i]; break;
     }
   }
+}
+
+// The most children any limb has in the tree of this kind made from parents (n >= 1): n - 1
+// for a star, 1 for a line (0 for one limb), counted for the morphology with `counts` (n ints
+// of scratch). Full is no tree: n - 1.
+inline int most_children(GraphKind kind, const int* parents, int n, int* counts) noexcept {
+  switch (kind) {
+    case GraphKind::kStar:
+    case GraphKind::kFull: return n - 1;
+    case GraphKind::kLine: return n > 1 ? 1 : 0;
+    case GraphKind::kMorphology: break;
+  }
+  for (int i = 0; i < n; ++i) counts[i] = 0;
+  int most = 0;
+  for (int i = 1; i < n; ++i) most = std::max(most, ++counts[parents[i]]);
+  return most;
 }
 
 // The graphs a policy can be trained and run on, built from n limbs: the chain 0-1-2-... (line)

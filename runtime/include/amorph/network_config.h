@@ -44,6 +44,9 @@ struct NetworkConfig {
   bool needs_graph() const;
   // The graph a graph policy passes messages along; null for the transformer.
   const GraphKind* graph() const;
+  // The most children a limb may have on that graph (a graph policy's message slots); 0 when
+  // any number will do (the transformer).
+  int max_children() const;
   // Multiply-adds x 2 for one call on n tokens in one robot (the GFLOP/s numerator); for graph
   // policies the count on that many limbs whatever the graph.
   double flops(int n_tokens) const;

@@ -119,6 +119,7 @@ const char* to_string(Drop drop) noexcept {
     case Drop::kOtherNode: return "other_node";
     case Drop::kSuperseded: return "superseded";
     case Drop::kActFailed: return "act_failed";
+    case Drop::kUnsupportedGraph: return "unsupported_graph";
     case Drop::kCount: break;
   }
   return "unknown";

@@ -58,8 +58,9 @@ NodeResult PolicyNode::create(std::shared_ptr<const Policy> policy, const NodeOp
               "gives (a critic's outputs are values)";
     return r;
   }
+  const NetworkConfig& c = policy->config();
   // Every buffer's size is known before any is allocated: refuse a node that would not fit.
-  const int F = policy->config().features_per_token;
+  const int F = c.features_per_token;
   const size_t node_bytes = node_memory_bytes(*policy, options);
   if (options.max_limbs > 4096 || options.max_robots > 4096 || node_bytes > kMaxNodeBytes) {
     r.error = "a node for " + std::to_string(options.max_robots) + " robots of " +
@@ -82,7 +83,8 @@ NodeResult PolicyNode::create(std::shared_ptr<const Policy> policy, const NodeOp
   }
   node->inference_ = std::move(inf.step);
   node->receiver_ = std::make_unique<ObservationReceiver>(
-      node->board_.get(), ObservationLimits{F, options.max_limbs},
+      node->board_.get(), ObservationLimits{F, options.max_limbs, c.max_children(),
+                                             c.graph() ? *c.graph() : GraphKind::kMorphology},
       options.reclaim_after_ms * 1'000'000, key);
   reserve_action(&node->heard_action_, kMaxAnnouncedLimbs);
   if (borrowed_lcm) {

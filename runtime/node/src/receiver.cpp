@@ -43,7 +43,8 @@ ObservationReceiver::ObservationReceiver(ObservationBoard* board, const Observat
       limits_(limits),
       reclaim_after_ns_(reclaim_after_ns),
       key_(key),
-      robots_(new Robot[static_cast<size_t>(board->slots())]) {
+      robots_(new Robot[static_cast<size_t>(board->slots())]),
+      child_counts_(new int[static_cast<size_t>(limits.max_limbs)]) {
   reserve_observation(&observation_, limits.max_limbs * limits.features_per_limb);
   for (int s = 0; s < board->slots(); ++s)
     robots_[s].parents.reserve(static_cast<size_t>(limits.max_limbs));
@@ -126,6 +127,10 @@ Drop ObservationReceiver::on_morphology(const void* data, size_t size, int64_t n
     // that robot gets no answers.
     if (m.n_limbs > limits_.max_limbs) d = Drop::kTooManyLimbs;
     else if (m.features_per_limb != limits_.features_per_limb) d = Drop::kWrongFeatures;
+    else if (limits_.max_children > 0 &&
+             most_children(limits_.graph, m.parents.data(), m.n_limbs, child_counts_.get()) >
+                 limits_.max_children)
+      d = Drop::kUnsupportedGraph;
   }
   int slot = -1;
   bool restart = false;

@@ -30,6 +30,7 @@
 #include <string>
 #include <vector>
 
+#include "amorph/body_graph.h"
 #include "amorph/node/auth.h"
 
 namespace amorph::node {
@@ -84,6 +85,8 @@ enum class Drop : int {
   kOtherNode,           // an action from a second policy node while the first one answers (sim)
   kSuperseded,          // a newer observation replaced this one before the policy took it
   kActFailed,           // the policy refused the tokens (non-finite output)
+  kUnsupportedGraph,    // an announced graph the policy cannot run (more children at a limb
+                        // than a graph policy has message slots)
   kCount
 };
 inline constexpr int kDropReasons = static_cast<int>(Drop::kCount);
@@ -117,6 +120,9 @@ class DropCounts {
 struct ObservationLimits {
   int features_per_limb = 0;  // the policy's F
   int max_limbs = 0;          // the session's maximum
+  // A graph policy's message slots on its graph (NetworkConfig::max_children; 0: any graph).
+  int max_children = 0;
+  GraphKind graph = GraphKind::kMorphology;
 };
 
 // Sizes in bytes of encoded messages (type hash included).

@@ -75,6 +75,7 @@ class ObservationReceiver {
   int64_t reclaim_after_ns_;
   const MessageKey* key_;
   std::unique_ptr<Robot[]> robots_;
+  std::unique_ptr<int[]> child_counts_;      // (max_limbs) scratch of the graph check
   amorph_lcm::observation_t observation_{}; // decode target, capacity for the largest accepted
   amorph_lcm::morphology_t morphology_{};
   DropCounts observation_drops_, morphology_drops_;
