@@ -4,10 +4,12 @@
 #include <gtest/gtest.h>
 #include <mujoco/mujoco.h>
 
+#include <algorithm>
 #include <cmath>
 #include <optional>
 #include <vector>
 
+#include "amorph/body_graph.h"
 #include "amorph/sim/env.h"
 #include "amorph/sim/rng.h"
 
@@ -256,6 +258,20 @@ TEST(EnvMorphologies, ResetNoisePerFamily) {
     EXPECT_LE(max_dev, cheetah ? 0.1 : 0.005) << name;
     EXPECT_GT(max_dev, cheetah ? 0.05 : 0.0025) << name;
   }
+}
+
+TEST(EnvMorphologies, FlippedWalkersCarrySmpsMarkInTheirGraph) {
+  // The same MJCF, the same tree; only the root's mark differs (body_graph.h, kFlippedRoot).
+  for (int n : {2, 3, 4, 5, 6, 7}) {
+    auto main_env = make("walker_" + std::to_string(n) + "_main");
+    auto flipped = make("walker_" + std::to_string(n) + "_flipped");
+    ASSERT_TRUE(main_env && flipped);
+    EXPECT_EQ(main_env->parents()[0], -1);
+    EXPECT_EQ(flipped->parents()[0], kFlippedRoot);
+    EXPECT_TRUE(std::equal(main_env->parents().begin() + 1, main_env->parents().end(),
+                           flipped->parents().begin() + 1));
+  }
+  EXPECT_EQ(make("cheetah_7_full")->parents()[0], -1);
 }
 
 }  // namespace

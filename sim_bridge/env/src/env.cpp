@@ -26,6 +26,7 @@
 #include <cstring>
 #include <string>
 
+#include "amorph/body_graph.h"
 #include "amorph/sim/rng.h"
 
 namespace amorph::sim {
@@ -184,6 +185,8 @@ std::string Env::Impl::check_and_index() {
     return "the morphology lists limbs " + join(morph.limb_names) + " with parents " +
            join(morph.parents) + ", but MuJoCo compiled " + join(limb_names) + " with parents " +
            join(parents);
+  // The graph as policies read it: SMP's flipped walkers carry their mark at the root.
+  if (morph.smp_flipped) parents[0] = kFlippedRoot;
 
   // The torso: the planar root (slide x, slide z, hinge y) at qpos[0..3), which the rules read.
   const int torso = 1;

@@ -105,7 +105,9 @@ class Env {
   int features_per_limb() const;                 // 19 or 21
   const char* token_layout() const;              // "smp-limb-19" or "nervenet-limb-21"
   const std::vector<std::string>& limb_names() const;
-  const std::vector<int>& parents() const;       // -1 for the torso
+  // The body graph in pre-order (amorph/body_graph.h): -1 for the torso, or kFlippedRoot (-2)
+  // for SMP's flipped walkers (Morphology::smp_flipped), as the reference marks them.
+  const std::vector<int>& parents() const;
   const Morphology& morphology() const;
   const EnvOptions& options() const;
   double dt() const;                             // timestep * frame_skip [s]
