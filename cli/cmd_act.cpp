@@ -86,7 +86,14 @@ int run_act(int argc, char** argv) {
                      : s.session->act(tokens.values.data(), parents.data(), tokens.limbs,
                                       out.data());
   if (st != ActStatus::kOk) {
-    std::fprintf(stderr, "amorph act: act() failed: %s\n", to_string(st));
+    std::string hint;
+    if (st == ActStatus::kMissingGraph)
+      hint = std::string(" (this ") + c.architecture_name() +
+             " policy passes messages along the body's own graph: give it with --parents)";
+    else if (st == ActStatus::kTooManyChildren)
+      hint = " (a limb has more children than the policy's " +
+             std::to_string(c.max_children()) + " message slots)";
+    std::fprintf(stderr, "amorph act: act() failed: %s%s\n", to_string(st), hint.c_str());
     return 1;
   }
   for (int i = 0; i < tokens.limbs; ++i) {

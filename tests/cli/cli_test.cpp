@@ -154,6 +154,51 @@ TEST_F(Cli, ActTakesTheBodyGraphAndChecksIt) {
       << wrong_length.output;
 }
 
+// A graph policy (SMP on the morphology graph): its actions follow --parents, as Session::act's
+// do; without a graph, or with one it has no room for, it says what to give.
+TEST_F(Cli, ActRunsAGraphPolicyAlongTheGivenGraph) {
+  const NetworkConfig c = amorph::testing::small_smp_config(SmpMessages::kBothWays, false);
+  const auto bytes = amorph::testing::random_policy_bytes(c, 3);
+  const std::string policy = *dir_ + "/smp.amorph";
+  std::ofstream(policy, std::ios::binary)
+      .write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
+  LoadResult r = Policy::load_buffer(bytes.data(), bytes.size());
+  ASSERT_TRUE(r.ok()) << r.message;
+  auto s = Session::create(r.policy, 7);
+  auto tokens = amorph::testing::random_tokens(7, 19, 13);
+  const std::string lines = token_lines(tokens, 7, 19);
+  const std::string path = write("smp_walker.txt", lines);
+  std::vector<float> parsed;
+  std::istringstream in(lines);
+  for (float v; in >> v;) parsed.push_back(v);
+  const std::string act = kAmorph + " act --policy " + policy + " --tokens " + path;
+  for (const std::vector<int>& tree :
+       {std::vector<int>{-1, 0, 1, 2, 0, 4, 5}, std::vector<int>{-2, 0, 1, 2, 0, 4, 5}}) {
+    std::string list;
+    for (int p : tree) list += (list.empty() ? "" : ",") + std::to_string(p);
+    std::vector<float> expected(7);
+    ASSERT_EQ(s.session->act(parsed.data(), tree.data(), 7, expected.data()), ActStatus::kOk);
+    auto out = run_command(act + " --parents " + list);
+    ASSERT_EQ(out.status, 0) << out.output;
+    std::istringstream got_lines(out.output);
+    std::vector<float> got;
+    for (float v; got_lines >> v;) got.push_back(v);
+    ASSERT_EQ(got.size(), 7u) << out.output;
+    for (int i = 0; i < 7; ++i) EXPECT_NEAR(got[i], expected[i], 1e-8) << list;
+  }
+  auto missing = run_command(act);
+  EXPECT_EQ(missing.status, 1);
+  EXPECT_NE(missing.output.find("missing_graph"), std::string::npos) << missing.output;
+  EXPECT_NE(missing.output.find("--parents"), std::string::npos) << missing.output;
+  auto wide = run_command(act + " --parents -1,0,0,0,0,0,0");
+  EXPECT_EQ(wide.status, 1);
+  EXPECT_NE(wide.output.find("too_many_children"), std::string::npos) << wide.output;
+  auto shown = run_command(kAmorph + " inspect " + policy);
+  EXPECT_NE(shown.output.find("architecture      smp"), std::string::npos) << shown.output;
+  EXPECT_NE(shown.output.find("messages both_ways, graph morphology"), std::string::npos)
+      << shown.output;
+}
+
 TEST_F(Cli, ActRefusesBadTokens) {
   auto tokens = amorph::testing::random_tokens(3, 19, 1);
   std::string good = token_lines(tokens, 3, 19);

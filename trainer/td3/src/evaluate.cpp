@@ -51,7 +51,7 @@ bool evaluate(const sim::Morphology& morphology, int episodes, uint64_t seed,
     double ret = 0;
     for (;;) {
       env.observe(tokens.data());
-      if (!act(tokens.data(), L, actions.data(), error)) {
+      if (!act(tokens.data(), env.parents().data(), L, actions.data(), error)) {
         *error = "env '" + morphology.name + "', episode " + std::to_string(k) + ", step " +
                  std::to_string(env.episode_steps()) + ": " + *error;
         return false;
@@ -73,14 +73,21 @@ bool evaluate(const sim::Morphology& morphology, int episodes, uint64_t seed,
   return true;
 }
 
+namespace {
+
+bool session_act(Session& session, const float* tokens, const int* parents, int limbs,
+                 float* actions, std::string* error) {
+  const ActStatus st = session.act(tokens, parents, limbs, actions);
+  if (st != ActStatus::kOk) *error = std::string("the policy refused the tokens: ") + to_string(st);
+  return st == ActStatus::kOk;
+}
+
+}  // namespace
+
 ActFn session_actor(Session& session) {
-  return [&session](const float* tokens, int limbs, float* actions, std::string* error) {
-    const ActStatus st = session.act(tokens, limbs, actions);
-    if (st != ActStatus::kOk) {
-      *error = std::string("the policy refused the tokens: ") + to_string(st);
-      return false;
-    }
-    return true;
+  return [&session](const float* tokens, const int* parents, int limbs, float* actions,
+                    std::string* error) {
+    return session_act(session, tokens, parents, limbs, actions, error);
   };
 }
 
@@ -98,7 +105,8 @@ bool evaluate_policy(const std::shared_ptr<const Policy>& policy,
   }
   // The session is sized by the env's limb count, known once the env exists (first call).
   std::unique_ptr<Session> session;
-  ActFn act = [&](const float* tokens, int limbs, float* actions, std::string* why) {
+  ActFn act = [&](const float* tokens, const int* parents, int limbs, float* actions,
+                  std::string* why) {
     if (!session) {
       SessionResult s = Session::create(policy, limbs);
       if (!s.ok()) {
@@ -107,16 +115,14 @@ bool evaluate_policy(const std::shared_ptr<const Policy>& policy,
       }
       session = std::move(s.session);
     }
-    const ActStatus st = session->act(tokens, limbs, actions);
-    if (st != ActStatus::kOk) *why = std::string("the policy refused the tokens: ") + to_string(st);
-    return st == ActStatus::kOk;
+    return session_act(*session, tokens, parents, limbs, actions, why);
   };
   return evaluate(morphology, episodes, seed, options, act, out, error);
 }
 
 ActFn random_actor(uint64_t seed) {
   auto rng = std::make_shared<sim::Rng>(seed);
-  return [rng](const float*, int limbs, float* actions, std::string*) {
+  return [rng](const float*, const int*, int limbs, float* actions, std::string*) {
     for (int l = 0; l < limbs; ++l) actions[l] = static_cast<float>(rng->uniform(-1.0, 1.0));
     return true;
   };

@@ -35,9 +35,10 @@ struct EvalStats {
   double mean_length() const;
 };
 
-// Fills actions (L) for tokens (L x F); returns false and sets *error when it cannot.
-using ActFn = std::function<bool(const float* tokens, int limbs, float* actions,
-                                 std::string* error)>;
+// Fills actions (L) for tokens (L x F) of a body of this graph (parents, L entries:
+// amorph/body_graph.h); returns false and sets *error when it cannot.
+using ActFn = std::function<bool(const float* tokens, const int* parents, int limbs,
+                                 float* actions, std::string* error)>;
 
 // Runs `episodes` episodes of `morphology` (max_episode_steps from its rules) under `act`.
 // Returns false and sets *error on failure.
