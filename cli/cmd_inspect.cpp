@@ -57,6 +57,14 @@ std::vector<Setting> architecture_settings(const NetworkConfig& c) {
               {"mlp_hidden2", s.mlp_hidden2},
               {"action_features", s.action_features}};
     }
+    std::vector<Setting> operator()(const NerveNetConfig& n) const {
+      std::string widths;
+      for (int w : n.mlp_hidden) widths += (widths.empty() ? "" : "x") + std::to_string(w);
+      return {{"graph", std::string(to_string(n.graph))},
+              {"hidden_dim", n.hidden_dim},
+              {"propagation_steps", n.propagation_steps},
+              {"mlp_hidden", widths.empty() ? std::string("none") : widths}};
+    }
   };
   return std::visit(Visitor{}, c.architecture);
 }

@@ -5,6 +5,7 @@ add_library(amorph_runtime STATIC
   src/crc32.cpp
   src/kernels_reference.cpp
   src/architectures.cpp
+  src/arch/nervenet.cpp
   src/arch/smp.cpp
   src/arch/transformer.cpp
   src/policy.cpp

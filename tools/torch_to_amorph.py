@@ -1,22 +1,37 @@
 #!/usr/bin/python3
-"""Convert a PyTorch state_dict of the AMORPHEUS TransformerModel into an amorph policy file.
+"""Convert a PyTorch state_dict of the AMORPHEUS transformer or of SMP into an amorph policy file.
 
-Module names follow the reference code: encoder, transformer_encoder.layers.{i}
-(self_attn.in_proj_weight/in_proj_bias, self_attn.out_proj, linear1, linear2, norm1, norm2),
-optional transformer_encoder.norm, decoder. Sizes, the final norm and the decoder's
-concatenation are read from the shapes; the head count cannot be, so --heads is required.
-Actor files apply tanh (times --max-action); --critic files output the raw per-limb Q.
+--arch transformer (the default): module names follow the reference code: encoder,
+transformer_encoder.layers.{i} (self_attn.in_proj_weight/in_proj_bias, self_attn.out_proj,
+linear1, linear2, norm1, norm2), optional transformer_encoder.norm, decoder. Sizes, the final
+norm and the decoder's concatenation are read from the shapes; the head count cannot be, so
+--heads is required. Actor files apply tanh (times --max-action); --critic files output the raw
+per-limb Q.
 
-A checkpoint of the whole policy (keys "actor.encoder.weight", "critic1....") works too: a single
-common prefix is stripped, or pick one with --prefix.
+--arch smp: the reference's ActorGraphPolicy or, with --critic, CriticGraphPolicy
+(ModularActor.py / ModularCritic.py; tools/python/smp_torch.py builds the same modules):
+sNet.0.fc1/fc2/fc3, sNet.0.action_base or sNet.0.baseQ{q}, actor.0.action_base/msg_base/base,
+critic.0.baseQ{q}/msg_base. Which messages it passes (both ways, bottom-up only, top-down only,
+none) is read from which modules are there, every size from the shapes; --graph says which graph
+it was trained on (morphology, star or line: the reference's --observation_graph_type, "tree"
+there for star). The reference's aliases of the one shared module (sNet.1.*, sNet000.*,
+actor001.*, ...) are checked to equal the .0 module's and left out. A top-down-only network's
+shapes fix msg_dim * max_children and state size + msg_dim but not each: give --msg-dim (32 in
+the reference) or --max-children. A critic outputs each limb's Q1, Q2 (one output per baseQ
+head), an actor max_action * tanh(action).
+
+A checkpoint of the whole policy (keys "actor.encoder.weight", "critic1....", or for SMP
+"actor.sNet.0.fc1.weight", "critic.critic.0.baseQ1...") works too: a single common prefix is
+stripped, or pick one with --prefix.
 
 --verify checks the result: it runs the model in PyTorch and the written file in `amorph act`
 (--amorph, default build/cli/amorph or amorph on PATH) on the same random tokens for several limb
-counts, and fails, writing nothing, when they differ by more than 1e-4. The PyTorch side is the
-saved module itself when the file holds one (torch.save(model)): then a wrong --heads is caught,
-since the module knows its own. A bare state_dict does not say its head count, so it is run in
-the reference module (tools/python/amorpheus_torch.py) built with --heads: that checks the
-conversion of every tensor and option, not the head count.
+counts (SMP: several graphs, a walker's tree, its flipped twin, a star and a line, given to
+`amorph act --parents`), and fails, writing nothing, when they differ by more than 1e-4. The
+PyTorch side is the saved module itself when the file holds one (torch.save(model)): then a wrong
+--heads is caught, since the module knows its own. A bare state_dict does not say its head count,
+so it is run in the reference module (tools/python/amorpheus_torch.py, smp_torch.py for SMP)
+built with --heads: that checks the conversion of every tensor and option, not the head count.
 
 Needs Debian's python3-torch and python3-flatbuffers, and flatc (flatbuffers-compiler) to
 generate the schema's Python module. Run with /usr/bin/python3.
@@ -39,9 +54,11 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "pyt
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 SCHEMA = os.path.join(HERE, "..", "schemas", "policy.fbs")
-FORMAT_MAJOR, FORMAT_MINOR = 1, 1
-FILE_CRC32_VOFFSET = 4 + 2 * 6  # Policy.file_crc32 is the table's 7th field (schemas/policy.fbs)
-VERSION = "torch_to_amorph 1.0"
+FORMAT_MAJOR, FORMAT_MINOR = 2, 0
+# Policy.file_crc32 is the table's 7th field (schemas/policy.fbs: format_major, format_minor,
+# config, tensors, weights_crc32, metadata, file_crc32; unchanged in 2.0).
+FILE_CRC32_VOFFSET = 4 + 2 * 6
+VERSION = "torch_to_amorph 2.0"
 
 
 class ConversionError(Exception):
@@ -62,8 +79,11 @@ def load_schema_module():
     import amorph.schema.Metadata as Metadata
     import amorph.schema.NetworkConfig as NetworkConfig
     import amorph.schema.Policy as Policy
+    import amorph.schema.SmpConfig as SmpConfig
     import amorph.schema.Tensor as Tensor
-    return Metadata, NetworkConfig, Policy, Tensor
+    import amorph.schema.TransformerConfig as TransformerConfig
+    return dict(Metadata=Metadata, NetworkConfig=NetworkConfig, Policy=Policy,
+                SmpConfig=SmpConfig, Tensor=Tensor, TransformerConfig=TransformerConfig)
 
 
 def default_token_layout(features, critic):
@@ -156,10 +176,51 @@ def build_tensors(state, heads):
     return config, tensors
 
 
+# The union Architecture's member numbers and the schema's enums (schemas/policy.fbs).
+ARCH_TRANSFORMER, ARCH_SMP = 1, 2
+SMP_MESSAGES = {"both_ways": 0, "bottom_up": 1, "top_down": 2, "none": 3}
+GRAPH_KINDS = {"morphology": 0, "star": 1, "line": 2}
+
+
+def write_transformer_table(b, config, schema):
+    """TransformerConfig, as runtime/src/arch/transformer.cpp's write_arch_table writes it."""
+    T = schema["TransformerConfig"]
+    T.Start(b)
+    T.AddDModel(b, config["d_model"])
+    T.AddHeads(b, config["heads"])
+    T.AddFfDim(b, config["ff_dim"])
+    T.AddLayers(b, config["layers"])
+    T.AddEncoderScale(b, config["encoder_scale"])
+    T.AddNormPlacement(b, 1 if config["pre_norm"] else 0)
+    T.AddFinalNorm(b, config["final_norm"])
+    T.AddConditionDecoder(b, config["condition_decoder"])
+    T.AddLayerNormEps(b, config["layer_norm_eps"])
+    return ARCH_TRANSFORMER, T.End(b)
+
+
+def write_smp_table(b, config, schema):
+    """SmpConfig, as runtime/src/arch/smp.cpp's write_arch_table writes it."""
+    T = schema["SmpConfig"]
+    T.Start(b)
+    T.AddMessages(b, SMP_MESSAGES[config["messages"]])
+    T.AddGraph(b, GRAPH_KINDS[config["graph"]])
+    T.AddMsgDim(b, config["msg_dim"])
+    T.AddMaxChildren(b, config["max_children"])
+    T.AddUpHidden(b, config["up_hidden"])
+    T.AddMlpHidden1(b, config["mlp_hidden1"])
+    T.AddMlpHidden2(b, config["mlp_hidden2"])
+    T.AddActionFeatures(b, config["action_features"])
+    return ARCH_SMP, T.End(b)
+
+
 def serialize(config, tensors, metadata, schema):
+    """A format 2.0 file (runtime/src/policy_writer.cpp): NetworkConfig's common fields and the
+    architecture table (config["arch"]), the 1.x transformer fields left out."""
     import flatbuffers
-    Metadata, NetworkConfig, Policy, Tensor = schema
+    Metadata, NetworkConfig, Policy, Tensor = (schema[k] for k in
+                                               ("Metadata", "NetworkConfig", "Policy", "Tensor"))
     b = flatbuffers.Builder(1 << 20)
+    b.ForceDefaults(True)  # every field explicit, defaults included, as the C++ writer does
     crc = 0
     offsets = []
     for name, t in tensors:
@@ -188,21 +249,16 @@ def serialize(config, tensors, metadata, schema):
     tensors_off = b.EndVector()
 
     layout_off = b.CreateString(config["token_layout"])
+    writer = {"transformer": write_transformer_table, "smp": write_smp_table}[config["arch"]]
+    arch_type, arch_off = writer(b, config, schema)
     NetworkConfig.Start(b)
     NetworkConfig.AddFeaturesPerToken(b, config["features"])
     NetworkConfig.AddTokenLayout(b, layout_off)
-    NetworkConfig.AddDModel(b, config["d_model"])
-    NetworkConfig.AddHeads(b, config["heads"])
-    NetworkConfig.AddFfDim(b, config["ff_dim"])
-    NetworkConfig.AddLayers(b, config["layers"])
     NetworkConfig.AddOutputsPerToken(b, config["outputs"])
-    NetworkConfig.AddEncoderScale(b, config["encoder_scale"])
-    NetworkConfig.AddNormPlacement(b, 1 if config["pre_norm"] else 0)
-    NetworkConfig.AddFinalNorm(b, config["final_norm"])
-    NetworkConfig.AddConditionDecoder(b, config["condition_decoder"])
     NetworkConfig.AddOutputSquash(b, 0 if config["critic"] else 1)
     NetworkConfig.AddOutputScale(b, config["output_scale"])
-    NetworkConfig.AddLayerNormEps(b, config["layer_norm_eps"])
+    NetworkConfig.AddArchitectureType(b, arch_type)
+    NetworkConfig.AddArchitecture(b, arch_off)
     config_off = NetworkConfig.End(b)
 
     strings = {k: b.CreateString(metadata[k]) for k in ("role", "created_utc", "program_version", "notes")}
@@ -268,17 +324,330 @@ def load_model(path):
 
 def convert(state, heads, critic=False, pre_norm=False, max_action=1.0, prefix=None,
             token_layout=None, trained_on=(), training_steps=0, notes="", eps=1e-5):
-    """Returns the bytes of a policy file for a state_dict (a dict of tensors)."""
+    """Returns the bytes of a policy file for a transformer's state_dict (a dict of tensors)."""
     state = strip_prefix(state, prefix)
     cfg, tensors = build_tensors(state, heads)
-    cfg.update(encoder_scale=math.sqrt(cfg["d_model"]), pre_norm=pre_norm, critic=critic,
-               output_scale=1.0 if critic else max_action, layer_norm_eps=eps,
+    cfg.update(arch="transformer", encoder_scale=math.sqrt(cfg["d_model"]), pre_norm=pre_norm,
+               critic=critic, output_scale=1.0 if critic else max_action, layer_norm_eps=eps,
                token_layout=token_layout or default_token_layout(cfg["features"], critic))
-    metadata = dict(role="critic" if critic else "actor", trained_on=list(trained_on),
-                    training_steps=training_steps,
-                    created_utc=datetime.datetime.utcnow().strftime("%Y-%m-%dT%H:%M:%SZ"),
-                    program_version=VERSION, notes=notes)
-    return serialize(cfg, tensors, metadata, load_schema_module())
+    return serialize(cfg, tensors, make_metadata(critic, trained_on, training_steps, notes),
+                     load_schema_module())
+
+
+def make_metadata(critic, trained_on, training_steps, notes):
+    return dict(role="critic" if critic else "actor", trained_on=list(trained_on),
+                training_steps=training_steps,
+                created_utc=datetime.datetime.utcnow().strftime("%Y-%m-%dT%H:%M:%SZ"),
+                program_version=VERSION, notes=notes)
+
+
+# SMP (--arch smp) ------------------------------------------------------------------------------
+
+# A key of the reference's shared module: "sNet.0.fc1.weight" (its ModuleList, one entry per limb,
+# all the same module) or "sNet000.fc1.weight" (the aliases torchfold needs).
+SMP_KEY = re.compile(r"^(sNet|actor|critic)(?:\.(\d+)|(\d{3}))\.(.+)$")
+# Where a key names an SMP module's first layer, whatever comes before it (the prefix).
+SMP_ANCHOR = re.compile(r"(?:^|(?<=\.))(?:sNet|actor|critic)\.0\."
+                        r"(?:fc1|action_base|msg_base|base|baseQ\d+)\.")
+MAX_CRITIC_HEADS = 8  # runtime/src/arch/smp.cpp
+SMP_MESSAGES_SAID = {"both_ways": "messages both ways", "bottom_up": "bottom-up messages only",
+                     "top_down": "top-down messages only", "none": "no messages"}
+
+
+def strip_smp_prefix(state, prefix):
+    """The keys of the one SMP network to convert, its prefix (if any) taken off."""
+    if prefix is None:
+        prefixes = sorted({k[:m.start()] for k in state for m in [SMP_ANCHOR.search(k)] if m})
+        if not prefixes:
+            raise ConversionError(
+                "no SMP network in the state_dict: expected keys like sNet.0.fc1.weight, "
+                "actor.0.action_base.l1.weight or critic.0.baseQ1.l1.weight (the reference's "
+                "ModularActor / ModularCritic)")
+        if len(prefixes) != 1:
+            raise ConversionError(
+                "cannot tell which model to convert: prefixes %s hold an SMP network; pick one "
+                "with --prefix" % ["%s" % p for p in prefixes])
+        prefix = prefixes[0]
+    out = {k[len(prefix):]: v for k, v in state.items() if k.startswith(prefix)}
+    if not out:
+        raise ConversionError("no keys start with prefix '%s'" % prefix)
+    return out, prefix
+
+
+def canonical_smp_state(state, shown):
+    """{"sNet.fc1.weight": tensor, ...}: the reference's keys with its ".0" dropped. Every alias
+    of the shared module (sNet.1.*, sNet000.*, actor001.*, ...) must equal the .0 module's."""
+    import torch
+    canon, aliases = {}, []
+    for k, v in state.items():
+        m = SMP_KEY.match(k)
+        if not m:
+            raise ConversionError(
+                "state_dict key '%s' is not part of an SMP network (expected sNet.0.*, "
+                "actor.0.* or critic.0.*)" % shown(k))
+        module, index, _, rest = m.groups()
+        if index is not None and int(index) == 0:
+            canon[module + "." + rest] = v
+        else:
+            aliases.append((k, module + "." + rest))
+    for k, ours in aliases:
+        module, rest = ours.split(".", 1)
+        first = shown("%s.0.%s" % (module, rest))
+        if ours not in canon:
+            raise ConversionError("state_dict key '%s' is an alias of '%s', which is missing"
+                                  % (shown(k), first))
+        a, b = state[k].detach().cpu(), canon[ours].detach().cpu()
+        if a.shape != b.shape or not torch.equal(a, b):
+            raise ConversionError(
+                "state_dict key '%s' differs from '%s': SMP shares one module across all "
+                "limbs, so its copies must be equal" % (shown(k), first))
+    return canon
+
+
+def smp_messages_of(canon, critic):
+    """Which messages the network passes, from which modules it has; and checks the role."""
+    def has(prefix):
+        return any(k.startswith(prefix) for k in canon)
+
+    if critic and (has("actor.") or has("sNet.action_base.")):
+        raise ConversionError("the state_dict holds an SMP actor (actor.0.* or "
+                              "sNet.0.action_base), not a critic: drop --critic")
+    if not critic and (has("critic.") or has("sNet.baseQ")):
+        raise ConversionError("the state_dict holds an SMP critic (critic.0.* or "
+                              "sNet.0.baseQ*): pass --critic")
+    top = "critic." if critic else "actor."
+    up = has("sNet.")
+    down = has(top + "msg_base.")
+    if up and down:
+        return "both_ways"
+    if up:
+        return "bottom_up"
+    if down:
+        return "top_down"
+    if has(top):
+        return "none"
+    raise ConversionError("the state_dict holds no SMP %s module (%s0.*)"
+                          % ("critic" if critic else "actor", top))
+
+
+def build_smp_tensors(state, critic, msg_dim=None, max_children=None, shown=lambda k: k):
+    """(config, tensors, canonical state) of an SMP state_dict in the reference's layout, its
+    prefix already stripped; every shape is checked against the others. shown(key) is how to
+    name a key in an error (the key as the file holds it)."""
+    for flag, value in (("--msg-dim", msg_dim), ("--max-children", max_children)):
+        if value is not None and value < 1:
+            raise ConversionError("%s %d: must be at least 1" % (flag, value))
+    canon = canonical_smp_state(state, shown)
+    messages = smp_messages_of(canon, critic)
+    used = []
+
+    def ref_name(ours):
+        module, rest = ours.split(".", 1)
+        return shown("%s.0.%s" % (module, rest))
+
+    def get(ours):
+        if ours not in canon:
+            raise ConversionError("state_dict has no '%s'" % ref_name(ours))
+        used.append(ours)
+        return canon[ours].detach().cpu().float().numpy()
+
+    def linear(name, inputs=None, outputs=None):
+        w, b = get(name + "weight"), get(name + "bias")
+        if w.ndim != 2:
+            raise ConversionError("%s must be 2-D, got shape %s"
+                                  % (ref_name(name + "weight"), tuple(w.shape)))
+        if b.shape != (w.shape[0],):
+            raise ConversionError("%s has shape %s, expected (%d,) (%s is %s)"
+                                  % (ref_name(name + "bias"), tuple(b.shape), w.shape[0],
+                                     ref_name(name + "weight"), tuple(w.shape)))
+        for what, want, got in (("inputs", inputs, w.shape[1]), ("outputs", outputs, w.shape[0])):
+            if want is not None and got != want[0]:
+                raise ConversionError("%s has %d %s, expected %d (%s)"
+                                      % (ref_name(name + "weight"), got, what, want[0], want[1]))
+        return w.shape
+
+    widths = {}  # the MLP bases' hidden sizes: one pair for every MLP (SmpConfig)
+
+    def mlp(name, inputs=None, outputs=None):
+        h1, n_in = linear(name + "l1.", inputs)
+        h2, _ = linear(name + "l2.", (h1, "%s's outputs" % ref_name(name + "l1.weight")))
+        n_out, _ = linear(name + "l3.", (h2, "%s's outputs" % ref_name(name + "l2.weight")),
+                          outputs)
+        if not widths:
+            widths.update(h1=h1, h2=h2, first=ref_name(name + "l1.weight"))
+        elif (h1, h2) != (widths["h1"], widths["h2"]):
+            raise ConversionError(
+                "%s has hidden sizes %d-%d but %s %d-%d: amorph's SMP has one pair of MLP "
+                "widths for every MLP base" % (ref_name(name + "l1.weight"), h1, h2,
+                                               widths["first"], widths["h1"], widths["h2"]))
+        return n_in, n_out
+
+    A = 1 if critic else 0
+    top = "critic." if critic else "actor."
+    head_module = "sNet." if messages == "bottom_up" else top
+    if critic:
+        qs = sorted(int(m.group(1)) for k in canon
+                    for m in [re.match(re.escape(head_module) + r"baseQ(\d+)\.l1\.weight$", k)]
+                    if m)
+        if not qs:
+            raise ConversionError("state_dict has no '%s'" % ref_name(head_module +
+                                                                         "baseQ1.l1.weight"))
+        if qs != list(range(1, len(qs) + 1)) or len(qs) > MAX_CRITIC_HEADS:
+            raise ConversionError("the critic's Q heads must be %sbaseQ1..baseQn with n <= %d, "
+                                  "found baseQ%s" % (ref_name(head_module)[:-1] + ".",
+                                                     MAX_CRITIC_HEADS, qs))
+        heads = [head_module + "baseQ%d." % q for q in qs]
+    else:
+        heads = [head_module + ("base." if messages == "none" else "action_base.")]
+
+    M = C = U = None
+    if messages in ("both_ways", "bottom_up"):
+        U, F = linear("sNet.fc1.")
+        fc1_outputs = (U, "%s's outputs" % ref_name("sNet.fc1.weight"))
+        M, _ = linear("sNet.fc3.", fc1_outputs)
+        _, up_in = linear("sNet.fc2.", None, fc1_outputs)
+        if M < 1 or (up_in - U) % M or up_in - U < M:
+            raise ConversionError(
+                "%s has %d inputs: expected fc1's %d outputs plus msg_dim %d times max_children"
+                % (ref_name("sNet.fc2.weight"), up_in, U, M))
+        C = (up_in - U) // M
+        S = F - A
+        if S < 1:
+            raise ConversionError("%s has %d inputs: too few for a critic's state and action"
+                                  % (ref_name("sNet.fc1.weight"), F))
+    if messages == "top_down":
+        down_in, down_out = mlp(top + "msg_base.")
+        if msg_dim is None and max_children is None:
+            raise ConversionError(
+                "a top-down-only SMP's shapes (%s: %d inputs = state + msg_dim, %d outputs = "
+                "msg_dim * max_children) do not fix msg_dim: give --msg-dim (32 in the "
+                "reference) or --max-children" % (ref_name(top + "msg_base.l1.weight"),
+                                                   down_in, down_out))
+        M = msg_dim if msg_dim is not None else (down_out // max_children
+                                                 if down_out % max_children == 0 else 0)
+        if M < 1 or down_out % M:
+            raise ConversionError("%s has %d outputs: not msg_dim times max_children for %s"
+                                  % (ref_name(top + "msg_base.l3.weight"), down_out,
+                                     "--msg-dim %d" % msg_dim if msg_dim is not None else
+                                     "--max-children %d" % max_children))
+        C = down_out // M
+        S = down_in - M
+        if S < 1:
+            raise ConversionError("%s has %d inputs: no room for a state beside msg_dim %d"
+                                  % (ref_name(top + "msg_base.l1.weight"), down_in, M))
+        F = S + A
+    elif messages == "both_ways":
+        mlp(top + "msg_base.", (2 * M, "msg_dim, twice: the up message and the parent's slice"),
+            (M * C, "msg_dim * max_children"))
+    if messages == "none":
+        n_in, _ = mlp(heads[0])
+        F = n_in
+        S = F - A
+        if S < 1:
+            raise ConversionError("%s has %d inputs: too few for a critic's state and action"
+                                  % (ref_name(heads[0] + "l1.weight"), F))
+        M = msg_dim if msg_dim is not None else 32
+        # No messages: max_children only bounds the robots the runtime accepts; the most it
+        # allows, unless given.
+        C = max_children if max_children is not None else 256
+
+    head_in = {"none": F, "bottom_up": F + M * C,
+               "both_ways": M + A + M, "top_down": S + A + M}[messages]
+    why_in = {"none": "features", "bottom_up": "features + msg_dim * max_children",
+              "both_ways": "msg_dim + action + msg_dim" if critic else "msg_dim + msg_dim",
+              "top_down": "state + action + msg_dim" if critic else "state + msg_dim"}[messages]
+    outputs = []
+    for head in heads:
+        _, n_out = mlp(head, (head_in, why_in), (1, "one Q per head") if critic else None)
+        outputs.append(n_out)
+    O = len(heads) if critic else outputs[0]
+
+    for given, value, flag in ((msg_dim, M, "--msg-dim"), (max_children, C, "--max-children")):
+        if given is not None and given != value:
+            raise ConversionError("%s %d contradicts the shapes, which say %d"
+                                  % (flag, given, value))
+    unused = sorted(set(canon) - set(used))
+    if unused:
+        raise ConversionError("state_dict key '%s' is not part of an SMP %s that passes %s"
+                              % (ref_name(unused[0]), "critic" if critic else "actor",
+                                 SMP_MESSAGES_SAID[messages]))
+
+    # The runtime's tensor order (runtime/src/arch/smp.cpp, add_expected_tensors).
+    order = []
+    if messages in ("both_ways", "bottom_up"):
+        order += ["sNet.fc1.", "sNet.fc2.", "sNet.fc3."]
+    mlps = ([top + "msg_base."] if messages in ("both_ways", "top_down") else []) + heads
+    for name in mlps:
+        order += [name + "l1.", name + "l2.", name + "l3."]
+    tensors = []
+    for name in order:
+        for part in ("weight", "bias"):
+            t = canon[name + part].detach().cpu().float().numpy()
+            if not np.all(np.isfinite(t)):
+                raise ConversionError("tensor %s holds NaN or infinity" % ref_name(name + part))
+            tensors.append((name + part, t))
+    config = dict(features=F, outputs=O, messages=messages, msg_dim=M, max_children=C,
+                  up_hidden=U if U is not None else 64,
+                  mlp_hidden1=widths.get("h1", 400), mlp_hidden2=widths.get("h2", 300),
+                  action_features=A, num_q=len(heads) if critic else 0)
+    for key in ("msg_dim", "max_children", "up_hidden", "mlp_hidden1", "mlp_hidden2"):
+        if not 1 <= config[key] <= (256 if key == "max_children" else
+                                    1024 if key == "msg_dim" else 4096):
+            raise ConversionError("%s = %d is outside what amorph runs" % (key, config[key]))
+    return config, tensors, canon
+
+
+def smp_hints(module, prefix):
+    """msg_dim and max_children from a saved module (the network at `prefix` in it), if any."""
+    sub = saved_submodule(module, prefix)
+    hints = {}
+    for key in ("msg_dim", "max_children"):
+        v = getattr(sub, key, None) if sub is not None else None
+        if isinstance(v, int):
+            hints[key] = v
+    return sub, hints
+
+
+def saved_submodule(module, prefix):
+    sub = module
+    for part in [p for p in (prefix or "").split(".") if p]:
+        sub = getattr(sub, part, None)
+        if sub is None:
+            return None
+    return sub
+
+
+def convert_smp(state, critic=False, max_action=1.0, prefix=None, graph="morphology",
+                msg_dim=None, max_children=None, token_layout=None, trained_on=(),
+                training_steps=0, notes="", module=None, on_note=None):
+    """Returns the bytes of a policy file for an SMP state_dict (the reference's layout).
+    on_note(text), if given, hears what the shapes alone did not say."""
+    if graph not in GRAPH_KINDS:
+        raise ConversionError("--graph %s: SMP runs on morphology, star or line" % graph)
+    cfg, tensors = smp_config(state, critic, prefix, msg_dim, max_children, module)[:2]
+    if on_note and cfg["messages"] == "top_down":
+        on_note("top-down only: with msg_dim %d and max_children %d the state is %d features "
+                "per limb (the shapes fix only their sums and products)"
+                % (cfg["msg_dim"], cfg["max_children"], cfg["features"] - cfg["action_features"]))
+    cfg.update(arch="smp", graph=graph, critic=critic, output_scale=1.0 if critic else max_action,
+               token_layout=token_layout or default_token_layout(cfg["features"], critic))
+    return serialize(cfg, tensors, make_metadata(critic, trained_on, training_steps, notes),
+                     load_schema_module())
+
+
+def smp_config(state, critic, prefix, msg_dim, max_children, module=None):
+    """(config, tensors, canonical state, the saved submodule or None) of an SMP state_dict."""
+    state, prefix = strip_smp_prefix(state, prefix)
+    sub, hints = smp_hints(module, prefix) if module is not None else (None, {})
+    for key, given in (("msg_dim", msg_dim), ("max_children", max_children)):
+        if given is not None and key in hints and hints[key] != given:
+            raise ConversionError("--%s %d contradicts the saved module's %s %d"
+                                  % (key.replace("_", "-"), given, key, hints[key]))
+    msg_dim = msg_dim if msg_dim is not None else hints.get("msg_dim")
+    max_children = max_children if max_children is not None else hints.get("max_children")
+    cfg, tensors, canon = build_smp_tensors(state, critic, msg_dim, max_children,
+                                            shown=lambda k: prefix + k)
+    return cfg, tensors, canon, sub
 
 
 VERIFY_LIMBS = (1, 4, 9)
@@ -341,14 +710,7 @@ def verify(state, heads, critic, pre_norm, max_action, prefix, policy_path, amor
             raise ConversionError("--verify: running the PyTorch model failed: %s" % e)
         if not critic:
             want = max_action * np.tanh(want)
-        text = "\n".join(" ".join("%.9g" % v for v in row) for row in tokens) + "\n"
-        run = subprocess.run([amorph, "act", "--policy", policy_path, "--tokens", "-"],
-                             input=text.encode(), capture_output=True)
-        if run.returncode != 0:
-            raise ConversionError("--verify: amorph act failed: " +
-                                  run.stderr.decode(errors="replace").strip())
-        got = np.array([[float(v) for v in line.split()]
-                        for line in run.stdout.decode().splitlines() if line.strip()])
+        got = amorph_act(amorph, policy_path, tokens)
         if got.shape != want.shape:
             raise ConversionError("--verify: amorph act gave %s values, PyTorch %s"
                                   % (got.shape, want.shape))
@@ -356,17 +718,123 @@ def verify(state, heads, critic, pre_norm, max_action, prefix, policy_path, amor
     return worst
 
 
+def amorph_act(amorph, policy_path, tokens, parents=None):
+    """`amorph act` on tokens (limbs x features): its outputs (limbs x outputs)."""
+    text = "\n".join(" ".join("%.9g" % v for v in row) for row in tokens) + "\n"
+    cmd = [amorph, "act", "--policy", policy_path, "--tokens", "-"]
+    if parents is not None:
+        cmd.append("--parents=" + ",".join(str(p) for p in parents))
+    run = subprocess.run(cmd, input=text.encode(), capture_output=True)
+    if run.returncode != 0:
+        raise ConversionError("--verify: amorph act failed: " +
+                              run.stderr.decode(errors="replace").strip())
+    return np.array([[float(v) for v in line.split()]
+                     for line in run.stdout.decode().splitlines() if line.strip()])
+
+
+# The robots --verify runs an SMP file on, by their own trees (the file's graph kind is made
+# from them, as the runtime makes it). The star has max_children legs (at most 6); a robot whose
+# graph has a limb with more children than max_children is left out (the runtime refuses it).
+SMP_VERIFY_ROBOTS = (
+    ("walker", [-1, 0, 1, 2, 0, 4, 5]),
+    ("flipped walker", [-2, 0, 1, 2, 0, 4, 5]),
+    ("star", None),
+    ("line", [-1, 0, 1, 2, 3]),
+    ("single limb", [-1]),
+)
+
+
+def smp_verify_robots(cfg, graph):
+    import smp_torch
+    robots = []
+    for name, parents in SMP_VERIFY_ROBOTS:
+        if parents is None:
+            parents = [-1] + [0] * min(cfg["max_children"], 6)
+        tree = smp_torch.graph_parents(parents, graph)
+        if max(tree[1:].count(i) for i in range(len(tree))) <= cfg["max_children"]:
+            robots.append((name, parents, tree))
+    return robots
+
+
+def smp_model(cfg, canon, max_action, saved=None):
+    """The PyTorch SMP to check against: the saved module, else smp_torch's built from cfg with
+    the state_dict's weights."""
+    import torch
+    import smp_torch
+    if isinstance(saved, torch.nn.Module):
+        return saved
+    common = dict(msg_dim=cfg["msg_dim"], max_children=cfg["max_children"],
+                  messages=cfg["messages"], up_hidden=cfg["up_hidden"],
+                  hidden1=cfg["mlp_hidden1"], hidden2=cfg["mlp_hidden2"])
+    S = cfg["features"] - cfg["action_features"]
+    if cfg["action_features"]:
+        model = smp_torch.SmpCritic(S, 1, num_q=cfg["num_q"], **common)
+    else:
+        model = smp_torch.SmpActor(S, cfg["outputs"], max_action=max_action, **common)
+    state = {}
+    for name, t in canon.items():
+        module, rest = name.split(".", 1)
+        state["%s.0.%s" % (module, rest)] = t.float()
+    try:
+        model.load_state_dict(state)
+    except RuntimeError as e:
+        raise ConversionError("--verify: the state_dict does not fit smp_torch's module: %s" % e)
+    return model
+
+
+def verify_smp(state, critic, max_action, prefix, graph, msg_dim, max_children, policy_path,
+               amorph, module=None):
+    """Largest |PyTorch - amorph act --parents| over random tokens on smp_verify_robots, and
+    the robots' names."""
+    import torch
+    cfg, _, canon, saved = smp_config(state, critic, prefix, msg_dim, max_children, module)
+    model = smp_model(cfg, canon, max_action, saved)
+    model.eval()
+    rng = np.random.default_rng(0)
+    F, S, O = cfg["features"], cfg["features"] - cfg["action_features"], cfg["outputs"]
+    worst = 0.0
+    robots = smp_verify_robots(cfg, graph)
+    for _, parents, tree in robots:
+        L = len(parents)
+        tokens = rng.standard_normal((L, F)).astype(np.float32)
+        x = torch.from_numpy(tokens)
+        try:
+            with torch.no_grad():
+                if critic:
+                    qs = model(x[:, :S].reshape(1, L * S), x[:, S].reshape(1, L), tree)
+                    want = torch.stack([q.reshape(L) for q in qs], dim=-1).numpy()
+                else:
+                    want = model(x[:, :S].reshape(1, L * S), tree).reshape(L, O).numpy()
+        except Exception as e:  # a saved module of another shape or signature
+            raise ConversionError("--verify: running the PyTorch model failed: %s" % e)
+        got = amorph_act(amorph, policy_path, tokens, parents)
+        if got.shape != want.shape:
+            raise ConversionError("--verify: amorph act gave %s values, PyTorch %s"
+                                  % (got.shape, want.shape))
+        worst = max(worst, float(np.max(np.abs(got - want))))
+    return worst, [name for name, _, _ in robots]
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter,
                                  epilog=__doc__.split("\n\n", 1)[1])
     ap.add_argument("--state-dict", required=True, metavar="FILE", help="torch.save'd state_dict")
-    ap.add_argument("--heads", required=True, type=int, help="attention heads (2 in the paper)")
+    ap.add_argument("--arch", choices=("transformer", "smp"), default="transformer",
+                    help="the network's architecture (transformer)")
+    ap.add_argument("--heads", type=int,
+                    help="attention heads (2 in the paper); required for the transformer")
     ap.add_argument("--critic", action="store_true", help="no tanh: per-limb Q values")
     ap.add_argument("--out", required=True, metavar="FILE", help="the policy file to write")
     ap.add_argument("--prefix", help="keep only keys with this prefix (e.g. 'critic1.')")
     ap.add_argument("--pre-norm", action="store_true", help="the layers were built norm_first")
     ap.add_argument("--max-action", type=float, default=1.0, help="actor output scale (1.0)")
+    ap.add_argument("--graph", choices=sorted(GRAPH_KINDS),
+                    help="smp: the graph it was trained on (morphology)")
+    ap.add_argument("--msg-dim", type=int, metavar="M",
+                    help="smp: message size, where the shapes do not fix it (top-down only)")
+    ap.add_argument("--max-children", type=int, metavar="C",
+                    help="smp: message slots per limb, where the shapes do not fix it")
     ap.add_argument("--token-layout", help="token contract name (default from the size)")
     ap.add_argument("--trained-on", default="", help="comma-separated morphology names")
     ap.add_argument("--training-steps", type=int, default=0)
@@ -374,14 +842,33 @@ def main(argv=None):
                     help="run PyTorch and amorph on the same tokens; fail on a mismatch")
     ap.add_argument("--amorph", metavar="PATH", help="the amorph program for --verify")
     args = ap.parse_args(argv)
+    smp = args.arch == "smp"
+    if smp:
+        for flag, given in (("--heads", args.heads is not None), ("--pre-norm", args.pre_norm)):
+            if given:
+                ap.error("%s is a transformer setting: --arch smp has no attention layers "
+                         "(leave %s out)" % (flag, flag))
+    else:
+        if args.heads is None:
+            ap.error("the following arguments are required: --heads")
+        for flag, value in (("--graph", args.graph), ("--msg-dim", args.msg_dim),
+                            ("--max-children", args.max_children)):
+            if value is not None:
+                ap.error("%s is an SMP setting: give --arch smp, or leave it out" % flag)
+    graph = args.graph or "morphology"
+    common = dict(critic=args.critic, max_action=args.max_action, prefix=args.prefix,
+                  token_layout=args.token_layout,
+                  trained_on=[s for s in args.trained_on.split(",") if s],
+                  training_steps=args.training_steps,
+                  notes="converted from " + os.path.basename(args.state_dict))
     try:
         state, module = load_model(args.state_dict)
-        data = convert(state, args.heads, critic=args.critic,
-                       pre_norm=args.pre_norm, max_action=args.max_action, prefix=args.prefix,
-                       token_layout=args.token_layout,
-                       trained_on=[s for s in args.trained_on.split(",") if s],
-                       training_steps=args.training_steps,
-                       notes="converted from " + os.path.basename(args.state_dict))
+        if smp:
+            data = convert_smp(state, graph=graph, msg_dim=args.msg_dim,
+                               max_children=args.max_children, module=module,
+                               on_note=lambda text: print("note: " + text), **common)
+        else:
+            data = convert(state, args.heads, pre_norm=args.pre_norm, **common)
     except ConversionError as e:
         print("torch_to_amorph: " + str(e), file=sys.stderr)
         return 1
@@ -390,8 +877,17 @@ def main(argv=None):
         f.write(data)
     if args.verify:
         try:
-            worst = verify(state, args.heads, args.critic, args.pre_norm, args.max_action,
-                           args.prefix, tmp, find_amorph(args.amorph), module)
+            if smp:
+                worst, robots = verify_smp(state, args.critic, args.max_action, args.prefix,
+                                           graph, args.msg_dim, args.max_children, tmp,
+                                           find_amorph(args.amorph), module)
+                what = "%d robots (%s)" % (len(robots), ", ".join(robots))
+                hint = "" if args.critic else " (a wrong --max-action?)"
+            else:
+                worst = verify(state, args.heads, args.critic, args.pre_norm, args.max_action,
+                               args.prefix, tmp, find_amorph(args.amorph), module)
+                what = "%s limbs" % "/".join(map(str, VERIFY_LIMBS))
+                hint = " (a wrong --heads or --pre-norm?)"
         except ConversionError as e:
             os.remove(tmp)
             print("torch_to_amorph: " + str(e), file=sys.stderr)
@@ -399,11 +895,10 @@ def main(argv=None):
         if not worst <= VERIFY_TOLERANCE:
             os.remove(tmp)
             print("torch_to_amorph: --verify: amorph and PyTorch differ by %.3g (over %g) on "
-                  "random tokens of %s limbs: not written (a wrong --heads or --pre-norm?)"
-                  % (worst, VERIFY_TOLERANCE, "/".join(map(str, VERIFY_LIMBS))), file=sys.stderr)
+                  "random tokens of %s: not written%s" % (worst, VERIFY_TOLERANCE, what, hint),
+                  file=sys.stderr)
             return 1
-        print("verified: amorph and PyTorch agree to %.2g on random tokens of %s limbs"
-              % (worst, "/".join(map(str, VERIFY_LIMBS))))
+        print("verified: amorph and PyTorch agree to %.2g on random tokens of %s" % (worst, what))
     os.replace(tmp, args.out)
     print("wrote %s (%d bytes)" % (args.out, len(data)))
     return 0

@@ -20,6 +20,7 @@ const GraphKind* NetworkConfig::graph() const {
   struct Visitor {
     const GraphKind* operator()(const TransformerConfig&) const { return nullptr; }
     const GraphKind* operator()(const SmpConfig& s) const { return &s.graph; }
+    const GraphKind* operator()(const NerveNetConfig& n) const { return &n.graph; }
   };
   return std::visit(Visitor{}, architecture);
 }
@@ -27,7 +28,10 @@ const GraphKind* NetworkConfig::graph() const {
 int NetworkConfig::max_children() const {
   struct Visitor {
     int operator()(const TransformerConfig&) const { return 0; }
-    int operator()(const SmpConfig& s) const { return s.max_children; }
+    int operator()(const SmpConfig& s) const {
+      return s.messages == SmpMessages::kNone ? 0 : s.max_children;  // no messages, no slots
+    }
+    int operator()(const NerveNetConfig&) const { return 0; }  // any number of neighbours
   };
   return std::visit(Visitor{}, architecture);
 }
@@ -96,11 +100,10 @@ std::string read_architecture(const fb::NetworkConfig& table, NetworkConfig& con
   };
   switch (table.architecture_type()) {
     case fb::Architecture::NONE: return "no architecture";
-    case fb::Architecture::TransformerConfig:
-      return read(table.architecture_as_TransformerConfig(),
-                  config.architecture.emplace<TransformerConfig>());
-    case fb::Architecture::SmpConfig:
-      return read(table.architecture_as_SmpConfig(), config.architecture.emplace<SmpConfig>());
+#define AMORPH_READ_ARCHITECTURE(A) \
+  case fb::Architecture::A: return read(table.architecture_as_##A(), config.architecture.emplace<A>());
+    AMORPH_ARCHITECTURES(AMORPH_READ_ARCHITECTURE)
+#undef AMORPH_READ_ARCHITECTURE
   }
   return "architecture " + std::to_string(static_cast<int>(table.architecture_type())) +
          " is unknown to this reader";
@@ -110,12 +113,10 @@ ArchitectureTable write_architecture(flatbuffers::FlatBufferBuilder& fbb,
                                      const NetworkConfig& config) {
   struct Visitor {
     flatbuffers::FlatBufferBuilder& fbb;
-    ArchitectureTable operator()(const TransformerConfig& a) const {
-      return {fb::Architecture::TransformerConfig, write_arch_table(fbb, a)};
-    }
-    ArchitectureTable operator()(const SmpConfig& a) const {
-      return {fb::Architecture::SmpConfig, write_arch_table(fbb, a)};
-    }
+#define AMORPH_WRITE_ARCHITECTURE(A) \
+  ArchitectureTable operator()(const A& a) const { return {fb::Architecture::A, write_arch_table(fbb, a)}; }
+    AMORPH_ARCHITECTURES(AMORPH_WRITE_ARCHITECTURE)
+#undef AMORPH_WRITE_ARCHITECTURE
   };
   return std::visit(Visitor{fbb}, config.architecture);
 }

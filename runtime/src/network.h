@@ -11,6 +11,7 @@
 #include <cstddef>
 #include <memory>
 #include <string>
+#include <variant>
 #include <vector>
 
 #include "amorph/policy.h"
@@ -65,25 +66,32 @@ class Network {
 // config). Allocates.
 std::unique_ptr<const Network> make_network(const Policy& policy, const KernelSet& kernels);
 
-// Per architecture (arch/*.cpp): its range checks and expected tensors, and its Network.
-std::string validate_architecture(const NetworkConfig& config, const TransformerConfig& arch);
-std::string validate_architecture(const NetworkConfig& config, const SmpConfig& arch);
-void add_expected_tensors(const NetworkConfig& config, const TransformerConfig& arch,
-                          std::vector<TensorData>& out);
-void add_expected_tensors(const NetworkConfig& config, const SmpConfig& arch,
-                          std::vector<TensorData>& out);
-double architecture_flops(const NetworkConfig& config, const TransformerConfig& arch, int n);
-double architecture_flops(const NetworkConfig& config, const SmpConfig& arch, int n);
-std::unique_ptr<const Network> make_network(const Policy& policy, const TransformerConfig& arch,
-                                            const KernelSet& kernels);
-std::unique_ptr<const Network> make_network(const Policy& policy, const SmpConfig& arch,
-                                            const KernelSet& kernels);
+// Every architecture, by its config type, which is also its table's name in the schema (the
+// union Architecture). architectures.cpp generates its dispatch from this list; the variant in
+// amorph/network_config.h must hold the same types (checked below).
+#define AMORPH_ARCHITECTURES(X) X(TransformerConfig) X(SmpConfig) X(NerveNetConfig)
 
-// The schema side (architectures.cpp dispatches on the union, arch/*.cpp convert their table).
-// read: "" or what is wrong with the table; write: the union member's offset.
+// What each architecture's arch/*.cpp defines: its range checks, expected tensors, FLOPs,
+// its Network, and its schema table read and written.
+#define AMORPH_DECLARE_ARCHITECTURE(A)                                                        \
+  std::string validate_architecture(const NetworkConfig& config, const A& arch);             \
+  void add_expected_tensors(const NetworkConfig& config, const A& arch,                      \
+                            std::vector<TensorData>& out);                                   \
+  double architecture_flops(const NetworkConfig& config, const A& arch, int n);              \
+  std::unique_ptr<const Network> make_network(const Policy& policy, const A& arch,           \
+                                              const KernelSet& kernels);                     \
+  std::string read_arch_table(const schema::A& table, A& arch);                              \
+  flatbuffers::Offset<void> write_arch_table(flatbuffers::FlatBufferBuilder& fbb, const A& arch);
+AMORPH_ARCHITECTURES(AMORPH_DECLARE_ARCHITECTURE)
+#undef AMORPH_DECLARE_ARCHITECTURE
+
+#define AMORPH_COUNT_ARCHITECTURE(A) +1
+static_assert(std::variant_size_v<ArchitectureConfig> == 0 AMORPH_ARCHITECTURES(AMORPH_COUNT_ARCHITECTURE),
+              "AMORPH_ARCHITECTURES and ArchitectureConfig must list the same architectures");
+#undef AMORPH_COUNT_ARCHITECTURE
+
+// The schema side, dispatched on the union: "" or what is wrong with the table.
 std::string read_architecture(const schema::NetworkConfig& table, NetworkConfig& config);
-std::string read_arch_table(const schema::TransformerConfig& table, TransformerConfig& arch);
-std::string read_arch_table(const schema::SmpConfig& table, SmpConfig& arch);
 // The union's type and offset for this config (writers).
 struct ArchitectureTable {
   schema::Architecture type = schema::Architecture::NONE;
@@ -91,10 +99,6 @@ struct ArchitectureTable {
 };
 ArchitectureTable write_architecture(flatbuffers::FlatBufferBuilder& fbb,
                                      const NetworkConfig& config);
-flatbuffers::Offset<void> write_arch_table(flatbuffers::FlatBufferBuilder& fbb,
-                                           const TransformerConfig& arch);
-flatbuffers::Offset<void> write_arch_table(flatbuffers::FlatBufferBuilder& fbb,
-                                           const SmpConfig& arch);
 
 // Packing helpers the architectures share: a LinearLayer viewing the policy's tensors
 // "<prefix>weight" and "<prefix>bias" (both present: the loader checked), and the packed forms

@@ -1,5 +1,6 @@
 amorph_test(runtime_session_test LABEL runtime SOURCES session_test.cpp LIBS amorph_runtime)
 amorph_test(runtime_smp_test LABEL runtime SOURCES smp_test.cpp LIBS amorph_runtime)
+amorph_test(runtime_nervenet_test LABEL runtime SOURCES nervenet_test.cpp LIBS amorph_runtime)
 amorph_test(runtime_kernels_test LABEL runtime SOURCES kernels_test.cpp LIBS amorph_runtime)
 amorph_test(runtime_no_alloc_test LABEL runtime SOURCES no_alloc_test.cpp LIBS amorph_runtime)
 if(AMORPH_RTSAN)

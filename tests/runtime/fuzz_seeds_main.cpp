@@ -30,6 +30,8 @@ int main(int argc, char** argv) {
       {"smp_top_down_star", testing::small_smp_config(SmpMessages::kTopDown, false,
                                                       GraphKind::kStar)},
       {"smp_none_critic", testing::small_smp_config(SmpMessages::kNone, true)},
+      {"nervenet_morphology", testing::small_nervenet_config(GraphKind::kMorphology)},
+      {"nervenet_full_critic", testing::small_nervenet_config(GraphKind::kFull, true)},
   };
   for (const Seed& seed : seeds) {
     NetworkConfig c = seed.config;
@@ -38,6 +40,10 @@ int main(int argc, char** argv) {
       s->up_hidden = 3;
       s->mlp_hidden1 = 4;
       s->mlp_hidden2 = 3;
+    }
+    if (NerveNetConfig* n = c.as<NerveNetConfig>()) {
+      n->hidden_dim = 3;
+      n->mlp_hidden = {2};
     }
     const std::vector<uint8_t> bytes = testing::random_policy_bytes(c, 1);
     for (const char mode : {'\0', '\1'}) {

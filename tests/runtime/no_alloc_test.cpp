@@ -100,8 +100,26 @@ TEST_P(NoAllocKernels, SmpEveryVariantLimbCountAndGraphAllocatesNothing) {
       ASSERT_TRUE(s.ok());
       testing::GraphCalls calls(30, 6, c.features_per_token, c.outputs_per_token, 3);
       Armed armed;
-      EXPECT_TRUE(calls.run(*s.session));
+      EXPECT_TRUE(calls.run(*s.session, m != SmpMessages::kNone));
       EXPECT_EQ(armed.count(), 0) << "an SMP call allocated";
+    }
+}
+
+TEST_P(NoAllocKernels, NerveNetEveryGraphAndLimbCountAllocatesNothing) {
+  for (GraphKind g : kAllGraphKinds)
+    for (bool critic : {false, true}) {
+      const NetworkConfig c = testing::small_nervenet_config(g, critic);
+      auto bytes = testing::random_policy_bytes(c, 1);
+      LoadOptions o;
+      o.kernels = GetParam();
+      auto r = Policy::load_buffer(bytes.data(), bytes.size(), o);
+      if (!r.ok()) GTEST_SKIP() << r.message;
+      auto s = Session::create(r.policy, 30, 6);
+      ASSERT_TRUE(s.ok());
+      testing::GraphCalls calls(30, 6, c.features_per_token, c.outputs_per_token, 3);
+      Armed armed;
+      EXPECT_TRUE(calls.run(*s.session, /*slots_limit_children=*/false));
+      EXPECT_EQ(armed.count(), 0) << "a NerveNet call allocated";
     }
 }
 

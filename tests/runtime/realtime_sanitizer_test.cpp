@@ -67,8 +67,23 @@ TEST_P(Realtime, SmpCallsAreNonblocking) {
       auto s = Session::create(r.policy, 25, 5);
       ASSERT_TRUE(s.ok());
       testing::GraphCalls calls(25, 5, c.features_per_token, c.outputs_per_token, 3);
-      EXPECT_TRUE(calls.run(*s.session));
+      EXPECT_TRUE(calls.run(*s.session, m != SmpMessages::kNone));
     }
+}
+
+TEST_P(Realtime, NerveNetCallsAreNonblocking) {
+  for (GraphKind g : kAllGraphKinds) {
+    const NetworkConfig c = testing::small_nervenet_config(g);
+    auto bytes = testing::random_policy_bytes(c, 2);
+    LoadOptions o;
+    o.kernels = GetParam();
+    auto r = Policy::load_buffer(bytes.data(), bytes.size(), o);
+    if (!r.ok()) GTEST_SKIP() << r.message;
+    auto s = Session::create(r.policy, 25, 5);
+    ASSERT_TRUE(s.ok());
+    testing::GraphCalls calls(25, 5, c.features_per_token, c.outputs_per_token, 3);
+    EXPECT_TRUE(calls.run(*s.session, /*slots_limit_children=*/false));
+  }
 }
 
 INSTANTIATE_TEST_SUITE_P(AllKernels, Realtime,

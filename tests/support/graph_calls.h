@@ -31,8 +31,9 @@ struct GraphCalls {
     }
   }
 
-  // Runs them all; true when every status was the expected one.
-  bool run(Session& s) {
+  // Runs them all; true when every status was the expected one. `slots_limit_children`: the
+  // policy refuses a limb with more than max_children children (SMP with messages).
+  bool run(Session& s, bool slots_limit_children = true) {
     bool ok = true;
     for (int n = 1; n <= max_limbs; ++n) {
       ok &= s.act(tokens.data(), chain.data(), n, out.data()) == ActStatus::kOk;
@@ -41,7 +42,8 @@ struct GraphCalls {
     ok &= s.act_batch(tokens.data(), batch_parents.data(), limbs.data(),
                       static_cast<int>(limbs.size()), out.data()) == ActStatus::kOk;
     // A torso with more children than slots, a broken tree.
-    ok &= s.act(tokens.data(), wide.data(), max_limbs, out.data()) == ActStatus::kTooManyChildren;
+    ok &= s.act(tokens.data(), wide.data(), max_limbs, out.data()) ==
+          (slots_limit_children ? ActStatus::kTooManyChildren : ActStatus::kOk);
     chain[2] = 5;
     ok &= s.act(tokens.data(), chain.data(), max_limbs, out.data()) == ActStatus::kBadGraph;
     chain[2] = 1;

@@ -53,6 +53,22 @@ inline NetworkConfig small_smp_config(SmpMessages messages, bool critic,
   return c;
 }
 
+// A small NerveNet: 19 features (20 for a critic, whose tokens carry the limb's action too),
+// hidden 12, two propagation steps, message and output MLPs of one hidden layer of 10.
+inline NetworkConfig small_nervenet_config(GraphKind graph, bool critic = false) {
+  NetworkConfig c;
+  c.features_per_token = critic ? 20 : 19;
+  c.token_layout = critic ? "smp-limb-19+action" : "smp-limb-19";
+  c.outputs_per_token = 1;
+  c.output_squash = critic ? OutputSquash::kIdentity : OutputSquash::kTanh;
+  NerveNetConfig& n = c.architecture.emplace<NerveNetConfig>();
+  n.graph = graph;
+  n.hidden_dim = 12;
+  n.propagation_steps = 2;
+  n.mlp_hidden = {10};
+  return c;
+}
+
 inline std::vector<TensorData> random_tensors(const NetworkConfig& c, uint32_t seed) {
   std::mt19937 rng(seed);
   std::vector<TensorData> tensors = expected_tensors(c);

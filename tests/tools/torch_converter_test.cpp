@@ -1,9 +1,14 @@
 // Parity with PyTorch through tools/torch_to_amorph.py: PyTorch's TransformerModel (the
 // reference's module layout) with random weights is saved, converted by the real converter and
-// run by the runtime; outputs must match PyTorch's for several shapes and limb counts. Also the
-// converter's refusals. Needs /usr/bin/python3 with Debian's python3-torch (tools/setup.sh).
+// run by the runtime; outputs must match PyTorch's for several shapes and limb counts. The same
+// for SMP (tools/python/smp_torch.py, the reference's ModularActor / ModularCritic layout): every
+// message variant, actor and critic, on several robots' graphs and the policy's graph kinds. Also
+// the converter's refusals. Needs /usr/bin/python3 with Debian's python3-torch (tools/setup.sh).
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
 #include <fstream>
 #include <sstream>
 #include <string>
@@ -41,6 +46,9 @@ TEST_P(TorchParity, RuntimeMatchesPyTorch) {
   std::istringstream(made.output) >> F >> O;
   LoadResult r = Policy::load_file(dir + "/model.amorph");
   ASSERT_TRUE(r.ok()) << r.message;
+  EXPECT_EQ(r.policy->format_major(), 2);  // the converter writes the current format
+  EXPECT_EQ(r.policy->format_minor(), 0);
+  ASSERT_NE(r.policy->config().as<TransformerConfig>(), nullptr);
   ASSERT_EQ(r.policy->config().features_per_token, F);
   ASSERT_EQ(r.policy->config().outputs_per_token, O);
   auto s = Session::create(r.policy, 24);
@@ -132,6 +140,280 @@ TEST(TorchConverter, VerifyCatchesAWrongHeadCount) {
   EXPECT_FALSE(std::ifstream(dir + "/wrong.amorph").good()) << "a failed check left a file";
   EXPECT_FALSE(std::ifstream(dir + "/wrong.amorph.tmp").good());
   CommandResult bare = run_command(conv + "/state.pt --heads 4 --out " + dir + "/bare.amorph");
+  EXPECT_EQ(bare.status, 0) << bare.output;
+  EXPECT_NE(bare.output.find("verified"), std::string::npos) << bare.output;
+}
+
+// SMP. Each case (tests/tools/smp_reference_case.py) is a module of smp_torch.py with random
+// weights, saved as a state_dict in the reference's layout and converted by the converter's
+// command line; its robots are given to act() by their own trees (the runtime makes the
+// policy's graph kind from them, as PyTorch was given it).
+struct SmpRobot {
+  std::string name;
+  int limbs = 0;
+  std::vector<int> parents;
+};
+
+std::vector<SmpRobot> read_robots(const std::string& path) {
+  std::vector<SmpRobot> robots;
+  std::ifstream in(path);
+  std::string name, list;
+  int limbs = 0;
+  while (in >> name >> limbs >> list) {
+    SmpRobot r{name, limbs, {}};
+    std::istringstream items(list);
+    for (std::string item; std::getline(items, item, ',');) r.parents.push_back(std::stoi(item));
+    robots.push_back(r);
+  }
+  return robots;
+}
+
+double max_abs_diff(const std::vector<float>& a, const std::vector<float>& b) {
+  double worst = 0;
+  for (size_t i = 0; i < std::min(a.size(), b.size()); ++i)
+    worst = std::max(worst, std::abs(static_cast<double>(a[i]) - b[i]));
+  return worst;
+}
+
+class SmpTorchParity : public ::testing::TestWithParam<const char*> {};
+
+TEST_P(SmpTorchParity, RuntimeMatchesPyTorch) {
+  const std::string dir = ::testing::TempDir() + "/smp_case_" + GetParam();
+  CommandResult made = run_command("/usr/bin/python3 " + kRoot +
+                                   "/tests/tools/smp_reference_case.py --case " + GetParam() +
+                                   " --out " + dir);
+  ASSERT_EQ(made.status, 0) << made.output;
+  int F = 0, O = 0, messages = 0, graph = 0, M = 0, C = 0, U = 0, H1 = 0, H2 = 0, A = 0;
+  float scale = 0;
+  std::istringstream(made.output) >> F >> O >> messages >> graph >> M >> C >> U >> H1 >> H2 >>
+      A >> scale;
+  LoadResult r = Policy::load_file(dir + "/model.amorph");
+  ASSERT_TRUE(r.ok()) << r.message;
+  EXPECT_EQ(r.policy->format_major(), 2);
+  const NetworkConfig& config = r.policy->config();
+  const SmpConfig* smp = config.as<SmpConfig>();
+  ASSERT_NE(smp, nullptr) << "not an SMP file";
+  EXPECT_EQ(config.features_per_token, F);
+  ASSERT_EQ(config.outputs_per_token, O);
+  EXPECT_EQ(config.output_squash, A ? OutputSquash::kIdentity : OutputSquash::kTanh);
+  EXPECT_FLOAT_EQ(config.output_scale, scale);
+  EXPECT_EQ(static_cast<int>(smp->messages), messages);
+  EXPECT_EQ(static_cast<int>(smp->graph), graph);
+  EXPECT_EQ(smp->msg_dim, M);
+  EXPECT_EQ(smp->max_children, C);
+  EXPECT_EQ(smp->up_hidden, U);
+  EXPECT_EQ(smp->mlp_hidden1, H1);
+  EXPECT_EQ(smp->mlp_hidden2, H2);
+  EXPECT_EQ(smp->action_features, A);
+  EXPECT_EQ(r.policy->metadata().role, A ? "critic" : "actor");
+
+  const std::vector<SmpRobot> robots = read_robots(dir + "/robots.txt");
+  ASSERT_GE(robots.size(), 5u) << "the case lost its robots";
+  int max_limbs = 0;
+  for (const SmpRobot& robot : robots) max_limbs = std::max(max_limbs, robot.limbs);
+  auto s = Session::create(r.policy, max_limbs, static_cast<int>(robots.size()));
+  ASSERT_TRUE(s.ok()) << s.message;
+  std::vector<float> all_tokens, all_outputs;
+  std::vector<int> all_parents, all_limbs;
+  double worst = 0;
+  for (const SmpRobot& robot : robots) {
+    auto tokens = read_floats(dir + "/tokens_" + robot.name + ".f32");
+    auto expected = read_floats(dir + "/expected_" + robot.name + ".f32");
+    ASSERT_EQ(tokens.size(), static_cast<size_t>(robot.limbs * F)) << robot.name;
+    ASSERT_EQ(expected.size(), static_cast<size_t>(robot.limbs * O)) << robot.name;
+    std::vector<float> out(expected.size());
+    ASSERT_EQ(s.session->act(tokens.data(), robot.parents.data(), robot.limbs, out.data()),
+              ActStatus::kOk)
+        << robot.name;
+    // float32 on both sides, summed in different orders, through MLPs up to 400-300 wide and
+    // messages normalised at every limb; the weights are heavier than trained ones (N(0,
+    // 1/fan_in)). Measured: at most 3.6e-7 absolute over every case and robot (the printout
+    // below), 28 times under the tolerance; a wrong message slot, graph or weight errs by more
+    // than 1e-3 (smp_reference_case.py checks that its cases tell the flip and the graph kind
+    // apart by that much).
+    EXPECT_TRUE(testing::all_close(out, expected, expected.size(), 1e-5, 1e-5))
+        << GetParam() << " on the " << robot.name;
+    worst = std::max(worst, max_abs_diff(out, expected));
+    // Star and line graphs are made from the limb count: a call without parents is the same
+    // (but for the flipped mark, which only parents carry). The morphology graph needs them.
+    std::vector<float> no_graph(expected.size());
+    const ActStatus without = s.session->act(tokens.data(), robot.limbs, no_graph.data());
+    if (smp->graph == GraphKind::kMorphology) {
+      EXPECT_EQ(without, ActStatus::kMissingGraph) << robot.name;
+    } else if (robot.parents[0] == kNoParent) {
+      ASSERT_EQ(without, ActStatus::kOk) << robot.name;
+      EXPECT_EQ(no_graph, out) << robot.name << " without parents";
+    }
+    all_tokens.insert(all_tokens.end(), tokens.begin(), tokens.end());
+    all_parents.insert(all_parents.end(), robot.parents.begin(), robot.parents.end());
+    all_limbs.push_back(robot.limbs);
+    all_outputs.insert(all_outputs.end(), out.begin(), out.end());
+  }
+  std::printf("[ smp parity ] %s: max |amorph - PyTorch| %.3g over %zu robots\n", GetParam(),
+              worst, robots.size());
+  // Every robot in one act_batch (different graphs, depths, flipped and plain roots mixed):
+  // each robot's outputs must be the ones its own act() gave, in either order.
+  std::vector<float> batched(all_outputs.size());
+  ASSERT_EQ(s.session->act_batch(all_tokens.data(), all_parents.data(), all_limbs.data(),
+                                 static_cast<int>(robots.size()), batched.data()),
+            ActStatus::kOk);
+  EXPECT_EQ(batched, all_outputs) << "act_batch differs from act() by up to "
+                                  << max_abs_diff(batched, all_outputs);
+  // Reversed: the robot order changes which rows share a level.
+  std::vector<float> rev_tokens, rev_outputs;
+  std::vector<int> rev_parents, rev_limbs;
+  {
+    size_t t_at = all_tokens.size(), o_at = all_outputs.size(), p_at = all_parents.size();
+    for (size_t i = robots.size(); i-- > 0;) {
+      const size_t n = static_cast<size_t>(robots[i].limbs);
+      t_at -= n * F;
+      o_at -= n * O;
+      p_at -= n;
+      rev_tokens.insert(rev_tokens.end(), all_tokens.begin() + t_at,
+                        all_tokens.begin() + t_at + n * F);
+      rev_outputs.insert(rev_outputs.end(), all_outputs.begin() + o_at,
+                         all_outputs.begin() + o_at + n * O);
+      rev_parents.insert(rev_parents.end(), all_parents.begin() + p_at,
+                         all_parents.begin() + p_at + n);
+      rev_limbs.push_back(robots[i].limbs);
+    }
+  }
+  ASSERT_EQ(s.session->act_batch(rev_tokens.data(), rev_parents.data(), rev_limbs.data(),
+                                 static_cast<int>(robots.size()), batched.data()),
+            ActStatus::kOk);
+  EXPECT_EQ(batched, rev_outputs) << "act_batch (reversed) differs from act() by up to "
+                                  << max_abs_diff(batched, rev_outputs);
+}
+
+INSTANTIATE_TEST_SUITE_P(Cases, SmpTorchParity,
+                         ::testing::Values("actor_both_ways", "actor_bottom_up", "actor_top_down",
+                                           "actor_none", "critic_both_ways", "critic_bottom_up",
+                                           "critic_top_down", "critic_none",
+                                           "actor_both_ways_star", "critic_both_ways_line",
+                                           "actor_top_down_line",
+                                           "actor_both_ways_three_outputs"));
+
+TEST(TorchConverter, RefusesWhatItCannotConvertSmp) {
+  const std::string dir = ::testing::TempDir() + "/smp_refusals";
+  CommandResult made = run_command("/usr/bin/python3 " + kRoot +
+                                   "/tests/tools/smp_reference_case.py --case actor_bottom_up "
+                                   "--out " + dir);
+  ASSERT_EQ(made.status, 0) << made.output;
+  const std::string conv = "/usr/bin/python3 " + kRoot + "/tools/torch_to_amorph.py --arch smp";
+  const std::string model = dir + "/model.pt", out = " --out " + dir + "/x.amorph";
+  auto refused = [&](const std::string& args, const std::string& says, int status = 1) {
+    CommandResult c = run_command(conv + " " + args + out);
+    EXPECT_EQ(c.status, status) << args << "\n" << c.output;
+    EXPECT_NE(c.output.find(says), std::string::npos) << args << "\n" << c.output;
+  };
+  // --heads (and --pre-norm) are the transformer's: a usage error.
+  refused("--state-dict " + model + " --heads 2", "--heads is a transformer setting", 2);
+  refused("--state-dict " + model + " --pre-norm", "--pre-norm is a transformer setting", 2);
+  refused("--state-dict " + model + " --graph full", "invalid choice: 'full'", 2);
+  // Broken state_dicts, each one edit of the case's.
+  CommandResult edits = run_command(
+      "/usr/bin/python3 -c \"import torch\n"
+      "def edit(name, change):\n"
+      "    s = torch.load('" + model + "')\n"
+      "    change(s)\n"
+      "    torch.save(s, '" + dir + "/' + name + '.pt')\n"
+      "edit('missing', lambda s: s.pop('sNet.0.fc2.weight'))\n"
+      "edit('l2', lambda s: s.update({'sNet.0.action_base.l2.weight': torch.zeros(48, 65)}))\n"
+      "edit('fc2', lambda s: s.update({'sNet.0.fc2.weight': s['sNet.0.fc2.weight'][:, :-1]}))\n"
+      "edit('head', lambda s: s.update({'sNet.0.action_base.l1.weight': torch.zeros(64, 50)}))\n"
+      "edit('alias', lambda s: s.update({k.replace('sNet.0.', 'sNet000.'): v + (k == "
+      "'sNet.0.fc3.bias') for k, v in list(s.items())}))\n"
+      "edit('extra', lambda s: s.update({'actor.0.base.l1.weight': torch.zeros(1)}))\"");
+  ASSERT_EQ(edits.status, 0) << edits.output;
+  // A missing tensor, named as the file names it.
+  refused("--state-dict " + dir + "/missing.pt", "state_dict has no 'sNet.0.fc2.weight'");
+  // Shapes that do not fit together.
+  refused("--state-dict " + dir + "/l2.pt",
+          "sNet.0.action_base.l2.weight has 65 inputs, expected 64");
+  refused("--state-dict " + dir + "/fc2.pt",
+          "sNet.0.fc2.weight has 63 inputs: expected fc1's 32 outputs plus msg_dim 8 times "
+          "max_children");
+  refused("--state-dict " + dir + "/head.pt",
+          "sNet.0.action_base.l1.weight has 50 inputs, expected 51 (features + msg_dim * "
+          "max_children)");
+  // The reference's copies of the shared module must be copies.
+  refused("--state-dict " + dir + "/alias.pt",
+          "state_dict key 'sNet000.fc3.bias' differs from 'sNet.0.fc3.bias'");
+  refused("--state-dict " + dir + "/extra.pt",
+          "state_dict key 'actor.0.base.l1.weight' is not part of an SMP actor that passes "
+          "bottom-up messages only");
+  // The role is in the modules: an actor is not converted as a critic.
+  refused("--state-dict " + model + " --critic", "holds an SMP actor");
+  // A top-down-only network's shapes do not fix msg_dim.
+  const std::string td = ::testing::TempDir() + "/smp_refusals_td";
+  ASSERT_EQ(run_command("/usr/bin/python3 " + kRoot +
+                        "/tests/tools/smp_reference_case.py --case critic_top_down --out " + td)
+                .status, 0);
+  refused("--critic --state-dict " + td + "/model.pt", "give --msg-dim");
+  refused("--critic --state-dict " + td + "/model.pt --msg-dim 12",
+          "msg_base.l3.weight has 32 outputs: not msg_dim times max_children for --msg-dim 12");
+  CommandResult by_slots = run_command(conv + " --critic --max-children 4 --state-dict " + td +
+                                       "/model.pt" + out);
+  EXPECT_EQ(by_slots.status, 0) << by_slots.output;
+
+  // A whole-TD3 checkpoint: two SMP networks need --prefix; with it, either converts.
+  ASSERT_EQ(run_command("/usr/bin/python3 -c \"import torch; a = torch.load('" + model +
+                        "'); c = torch.load('" + td + "/model.pt'); t = {'actor.' + k: v for "
+                        "k, v in a.items()}; t.update({'critic.' + k: v for k, v in c.items()}); "
+                        "torch.save(t, '" + dir + "/td3.pt')\"")
+                .status, 0);
+  refused("--state-dict " + dir + "/td3.pt", "pick one with --prefix");
+  CommandResult critic = run_command(conv + " --state-dict " + dir + "/td3.pt --prefix critic. "
+                                     "--critic --msg-dim 8 --out " + dir + "/critic.amorph");
+  ASSERT_EQ(critic.status, 0) << critic.output;
+  LoadResult r = Policy::load_file(dir + "/critic.amorph");
+  ASSERT_TRUE(r.ok()) << r.message;
+  EXPECT_EQ(r.policy->config().output_squash, OutputSquash::kIdentity);
+  EXPECT_EQ(r.policy->config().outputs_per_token, 2);
+  ASSERT_NE(r.policy->config().as<SmpConfig>(), nullptr);
+  EXPECT_EQ(r.policy->config().as<SmpConfig>()->messages, SmpMessages::kTopDown);
+  EXPECT_EQ(r.policy->metadata().role, "critic");
+  CommandResult actor = run_command(conv + " --state-dict " + dir + "/td3.pt --prefix actor. "
+                                    "--verify --amorph " + kAmorph + " --out " + dir +
+                                    "/actor.amorph");
+  ASSERT_EQ(actor.status, 0) << actor.output;
+  EXPECT_NE(actor.output.find("verified"), std::string::npos) << actor.output;
+  // ... and the transformer's options stay the transformer's.
+  CommandResult graph = run_command("/usr/bin/python3 " + kRoot + "/tools/torch_to_amorph.py "
+                                    "--state-dict " + model + " --heads 2 --graph star" + out);
+  EXPECT_EQ(graph.status, 2) << graph.output;
+  EXPECT_NE(graph.output.find("--graph is an SMP setting"), std::string::npos) << graph.output;
+}
+
+// --verify for SMP runs PyTorch and `amorph act --parents` on several robots. A saved module
+// knows its own max_action: a wrong --max-action fails and writes nothing.
+TEST(TorchConverter, VerifySmp) {
+  const std::string dir = ::testing::TempDir() + "/smp_verify";
+  CommandResult made = run_command(
+      "mkdir -p " + dir + " && /usr/bin/python3 -c \"import sys, torch; sys.path.insert(0, '" +
+      kRoot + "/tools/python'); import smp_torch; torch.manual_seed(3); "
+      "m = smp_torch.SmpActor(19, msg_dim=16, max_children=3, max_action=0.5, up_hidden=32, "
+      "hidden1=64, hidden2=48); torch.save(m, '" + dir + "/actor.pt'); "
+      "torch.save(m.state_dict(), '" + dir + "/state.pt')\"");
+  ASSERT_EQ(made.status, 0) << made.output;
+  const std::string conv = "/usr/bin/python3 " + kRoot + "/tools/torch_to_amorph.py --arch smp "
+                           "--verify --amorph " + kAmorph + " --state-dict " + dir;
+  CommandResult right =
+      run_command(conv + "/actor.pt --max-action 0.5 --out " + dir + "/right.amorph");
+  ASSERT_EQ(right.status, 0) << right.output;
+  EXPECT_NE(right.output.find("verified: amorph and PyTorch agree"), std::string::npos)
+      << right.output;
+  EXPECT_NE(right.output.find("walker, flipped walker, star, line"), std::string::npos)
+      << right.output;
+  EXPECT_TRUE(Policy::load_file(dir + "/right.amorph").ok());
+  CommandResult wrong =
+      run_command(conv + "/actor.pt --max-action 1 --out " + dir + "/wrong.amorph");
+  EXPECT_EQ(wrong.status, 1) << wrong.output;
+  EXPECT_NE(wrong.output.find("--verify: amorph and PyTorch differ by"), std::string::npos)
+      << wrong.output;
+  EXPECT_FALSE(std::ifstream(dir + "/wrong.amorph").good()) << "a failed check left a file";
+  EXPECT_FALSE(std::ifstream(dir + "/wrong.amorph.tmp").good());
+  CommandResult bare = run_command(conv + "/state.pt --graph line --out " + dir + "/bare.amorph");
   EXPECT_EQ(bare.status, 0) << bare.output;
   EXPECT_NE(bare.output.find("verified"), std::string::npos) << bare.output;
 }

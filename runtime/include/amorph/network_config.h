@@ -11,12 +11,13 @@
 #include <string>
 #include <variant>
 
+#include "amorph/arch/nervenet.h"
 #include "amorph/arch/smp.h"
 #include "amorph/arch/transformer.h"
 
 namespace amorph {
 
-using ArchitectureConfig = std::variant<TransformerConfig, SmpConfig>;
+using ArchitectureConfig = std::variant<TransformerConfig, SmpConfig, NerveNetConfig>;
 
 enum class OutputSquash { kIdentity, kTanh };
 
@@ -38,7 +39,7 @@ struct NetworkConfig {
   const TransformerConfig& transformer() const { return std::get<TransformerConfig>(architecture); }
   TransformerConfig& transformer() { return std::get<TransformerConfig>(architecture); }
 
-  const char* architecture_name() const;  // "transformer", "smp"
+  const char* architecture_name() const;  // "transformer", "smp", "nervenet"
   // Does a call need each robot's body graph (parents)? The transformer never does; a graph
   // policy on the morphology graph does, while star and line are made from the limb count.
   bool needs_graph() const;

@@ -18,6 +18,7 @@
 #include <cstring>
 
 #include "../network.h"
+#include "rows.h"
 
 namespace amorph::detail {
 
@@ -69,7 +70,6 @@ std::vector<std::string> head_names(const NetworkConfig& c, const SmpConfig& s) 
 }
 
 constexpr int kMaxCriticHeads = 8;
-constexpr float kNormalizeEps = 1e-12f;  // F.normalize's default
 
 }  // namespace
 
@@ -189,29 +189,6 @@ constexpr size_t round_up16(size_t n) { return (n + 15) / 16 * 16; }  // keep bl
 struct Mlp {
   LinearLayer l1, l2, l3;
 };
-
-void tanh_rows(float* x, int ld, int rows, int width) noexcept AMORPH_NONBLOCKING {
-  for (int r = 0; r < rows; ++r) {
-    float* row = x + static_cast<size_t>(r) * ld;
-    for (int i = 0; i < width; ++i) row[i] = std::tanh(row[i]);
-  }
-}
-
-// F.normalize(x, dim=-1): x / max(|x|, 1e-12), row by row.
-void normalize_rows(float* x, int ld, int rows, int width) noexcept AMORPH_NONBLOCKING {
-  for (int r = 0; r < rows; ++r) {
-    float* row = x + static_cast<size_t>(r) * ld;
-    double sum = 0;
-    for (int i = 0; i < width; ++i) sum += static_cast<double>(row[i]) * row[i];
-    const float scale = 1.0f / std::max(static_cast<float>(std::sqrt(sum)), kNormalizeEps);
-    for (int i = 0; i < width; ++i) row[i] *= scale;
-  }
-}
-
-void zero_cols(float* x, int ld, int rows, int from, int width) noexcept AMORPH_NONBLOCKING {
-  for (int r = 0; r < rows; ++r)
-    std::memset(x + static_cast<size_t>(r) * ld + from, 0, sizeof(float) * width);
-}
 
 // The float blocks of a call, in arena order, and the int blocks.
 enum FloatBlock { kX, kUpIn, kUpHidden, kMsgUp, kDownIn, kMsgDown, kHeadIn, kH1, kH2, kOut, kFloatBlocks };
@@ -338,7 +315,8 @@ ActStatus SmpNetwork::run(const Batch& b, const Workspace& ws, float* out,
       depth[t] = parent < 0 ? 0 : depth[base + parent] + 1;
       max_depth = std::max(max_depth, depth[t]);
       const int rank = parent < 0 ? 0 : children[base + parent]++;
-      if (rank >= d.C) return ActStatus::kTooManyChildren;
+      // Without messages the slots are unused: any number of children will do.
+      if (rank >= d.C && s_.messages != SmpMessages::kNone) return ActStatus::kTooManyChildren;
       slot_up[t] = rank;
       // The reference's flipped walkers: the torso's first child reads the far end's slice.
       slot_down[t] = (flipped && i == 1) ? d.C - 1 - rank : rank;
