@@ -223,9 +223,9 @@ int run_train(int argc, char** argv) {
     j.field("replay_capacity_per_env", static_cast<long long>(t.buffer(0).capacity()));
     j.field("random_phase_steps",
             static_cast<long long>(t.config().start_timesteps * t.num_envs()));
-    j.field("actor_parameters", static_cast<long long>(t.networks().actor_model.parameter_count));
+    j.field("actor_parameters", static_cast<long long>(t.networks().actor_model->layout().parameter_count));
     j.field("critic_parameters_each",
-            static_cast<long long>(t.networks().critic_model.parameter_count));
+            static_cast<long long>(t.networks().critic_model->layout().parameter_count));
     j.key("limbs").begin_object();
     for (int i = 0; i < t.num_envs(); ++i) j.field(t.env_names()[i], t.env(i).limbs());
     j.end_object();

@@ -12,6 +12,8 @@ set(AMORPH_TRAINER_MARCH "native" CACHE STRING
 
 add_library(amorph_nn STATIC
   nn/src/actor_critic.cpp
+  nn/src/arch/transformer_model.cpp
+  nn/src/model.cpp
   nn/src/ops.cpp
   nn/src/optim.cpp
   nn/src/td3_update.cpp

@@ -141,8 +141,8 @@ void check_rounds(const TrainConfig& config, int rounds, int* random_out = nullp
     }
 
     // Random or policy, decided before each lockstep step from the counted total so far.
-    nn::TransformerWorkspace<float> ws(nets.actor_model, 1, t->max_limbs());
-    const nn::TransformerParams<float> params = nn::bind_params(nets.actor_model, actor.data());
+    auto ws = nets.actor_model->workspace(1, t->max_limbs());
+    const auto params = nets.actor_model->bind(actor.data());
     int64_t total = total_before;
     for (int s = 0; s < lockstep; ++s) {
       const bool random = total < random_limit;
@@ -152,12 +152,12 @@ void check_rounds(const TrainConfig& config, int rounds, int* random_out = nullp
         const ReplayBuffer& buf = t->buffer(i);
         const int L = buf.limbs();
         const float* rec = buf.at(added_before[i] + s);
-        nn::transformer_forward(ws, nets.actor_model, params, rec, 1, L);
+        nets.actor_model->forward(*ws, *params, rec, nullptr, 1, L);
         const float* stored = rec + 2 * static_cast<size_t>(L) * buf.features();
         bool equal = true;
         for (int l = 0; l < L; ++l) {
           EXPECT_LE(std::abs(stored[l]), 1.0f);
-          equal = equal && stored[l] == ws.output[l];
+          equal = equal && stored[l] == ws->output()[l];
         }
         EXPECT_EQ(equal, !random) << t->env_names()[i] << " lockstep step " << s
                                   << (random ? ": random phase, but the actor's action"

@@ -158,7 +158,7 @@ TEST(Td3Learner, ActorAndTargetsUpdateEveryPolicyFreqIterations) {
   for (size_t i = 0; i < actor0.size(); ++i) changed += n.actor[i] != actor0[i];
   EXPECT_GT(changed, actor0.size() / 2);
   // Polyak: target = tau * online + (1 - tau) * old target, checked on one element.
-  const size_t k = n.critic_model.slot("layers.1.linear1_weight").offset + 3;
+  const size_t k = n.critic_model->layout().slot("layers.1.linear1_weight").offset + 3;
   const float expect = 0.046f * n.critic[k] + static_cast<float>(1 - 0.046) * target0[k];
   EXPECT_FLOAT_EQ(n.critic_target[k], expect);
 }

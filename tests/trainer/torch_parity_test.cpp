@@ -78,10 +78,12 @@ class TorchParity : public ::testing::Test {
       r.learner[k] = std::make_unique<Td3Learner>(paper_actor_config(), config, 99, kBatch,
                                                   kLimbs, k + 1);
     Td3Networks& nets = r.learner[0]->networks();
-    const size_t pc = nets.critic_model.param_floats;
-    put_network(r.in, "actor/", nets.actor_model, nets.actor.data());
-    put_network(r.in, "critic1/", nets.critic_model, nets.critic.data());
-    put_network(r.in, "critic2/", nets.critic_model, nets.critic.data() + pc);
+    const TransformerModel& actor = nets.actor_model->layout();
+    const TransformerModel& critic = nets.critic_model->layout();
+    const size_t pc = critic.param_floats;
+    put_network(r.in, "actor/", actor, nets.actor.data());
+    put_network(r.in, "critic1/", critic, nets.critic.data());
+    put_network(r.in, "critic2/", critic, nets.critic.data() + pc);
 
     // Forward on the initial networks.
     for (const auto& [B, L] : {std::pair{3, 5}, std::pair{2, 1}}) {
@@ -91,13 +93,15 @@ class TorchParity : public ::testing::Test {
       std::vector<float> action = normal(N, rng, 0.5f);
       put(r.in, "forward/tokens_" + suffix, {B, L, kState}, tokens.data());
       put(r.in, "forward/action_" + suffix, {B, L}, action.data());
-      TransformerWorkspace<float> aws(nets.actor_model, B, L), cws(nets.critic_model, B, L);
-      transformer_forward<float>(aws, nets.actor_model, nets.actor_params, tokens.data(), B, L);
-      r.forward["actor_" + suffix].assign(aws.output, aws.output + N);
+      // Through the Model seam, as the learner runs them (the transformer ignores the graph).
+      auto aws = nets.actor_model->workspace(B, L), cws = nets.critic_model->workspace(B, L);
+      nets.actor_model->forward(*aws, *nets.actor_params, tokens.data(), nullptr, B, L);
+      r.forward["actor_" + suffix].assign(aws->output(), aws->output() + N);
       for (int k = 0; k < 2; ++k) {
-        critic_forward<float>(cws, nets.critic_model, nets.critic_params[k], tokens.data(),
-                              action.data(), B, L);
-        r.forward["q" + std::to_string(k + 1) + "_" + suffix].assign(cws.output, cws.output + N);
+        critic_forward(*cws, *nets.critic_model, *nets.critic_params[k], tokens.data(),
+                       action.data(), nullptr, B, L);
+        r.forward["q" + std::to_string(k + 1) + "_" + suffix].assign(cws->output(),
+                                                                     cws->output() + N);
       }
     }
 
@@ -291,9 +295,9 @@ void check_Td3IterationsWithOneAndTwoThreads() {
     const double online_tol = 1e-6, online_hard = 2e-5;
     const double target_tol = 1e-7, target_hard = 0.046 * online_hard * 2;
     const Td3Networks& nets = g_run->learner[k]->networks();
-    const size_t pc = nets.critic_model.param_floats;
-    const TransformerModel& a = nets.actor_model;
-    const TransformerModel& c = nets.critic_model;
+    const TransformerModel& a = nets.actor_model->layout();
+    const TransformerModel& c = nets.critic_model->layout();
+    const size_t pc = c.param_floats;
     const double actor_moved = expect_moved_alike("td3/actor/", "actor/", a, nets.actor.data(),
                                                   online_tol, online_hard);
     const double actor_target_moved =

@@ -29,44 +29,44 @@ void draw_smoothing_noise(float* noise, int n, double std, double clip, std::mt1
 }
 
 Td3Networks::Td3Networks(const NetworkConfig& actor_config, uint64_t seed)
-    : actor_model(make_model(actor_config)),
-      critic_model(make_model(critic_config(actor_config))),
-      actor(actor_model.param_floats),
-      actor_target(actor_model.param_floats),
-      critic(2 * critic_model.param_floats),
-      critic_target(2 * critic_model.param_floats),
-      actor_adam(actor_model.param_floats),
-      critic_adam(2 * critic_model.param_floats) {
+    : actor_model(make_train_model(actor_config)),
+      critic_model(make_train_model(critic_config(actor_config))),
+      actor(actor_model->layout().param_floats),
+      actor_target(actor_model->layout().param_floats),
+      critic(2 * critic_model->layout().param_floats),
+      critic_target(2 * critic_model->layout().param_floats),
+      actor_adam(actor_model->layout().param_floats),
+      critic_adam(2 * critic_model->layout().param_floats) {
   if (actor_config.output_squash != OutputSquash::kTanh || actor_config.outputs_per_token != 1)
     throw std::invalid_argument("Td3Networks: the actor must output one tanh action per limb");
   std::mt19937_64 rng(seed);
-  init_reference(actor.data(), actor_model, rng);
-  const size_t pc = critic_model.param_floats;
-  init_reference(critic.data(), critic_model, rng);
-  init_reference(critic.data() + pc, critic_model, rng);
+  actor_model->init_reference(actor.data(), rng);
+  const size_t pc = critic_model->layout().param_floats;
+  critic_model->init_reference(critic.data(), rng);
+  critic_model->init_reference(critic.data() + pc, rng);
   std::copy_n(actor.data(), actor.size(), actor_target.data());
   std::copy_n(critic.data(), critic.size(), critic_target.data());
-  actor_params = bind_params(actor_model, actor.data());
-  actor_target_params = bind_params(actor_model, actor_target.data());
+  actor_params = actor_model->bind(actor.data());
+  actor_target_params = actor_model->bind(actor_target.data());
   for (int k = 0; k < 2; ++k) {
-    critic_params[k] = bind_params(critic_model, critic.data() + k * pc);
-    critic_target_params[k] = bind_params(critic_model, critic_target.data() + k * pc);
+    critic_params[k] = critic_model->bind(critic.data() + k * pc);
+    critic_target_params[k] = critic_model->bind(critic_target.data() + k * pc);
   }
 }
 
 // What one thread needs to run a chunk: workspaces and small buffers, sized for one chunk.
 struct Td3Learner::ThreadState {
   ThreadState(const Td3Networks& nets, int max_samples, int max_limbs)
-      : actor_ws(nets.actor_model, max_samples, max_limbs),
-        critic_ws{TransformerWorkspace<float>(nets.critic_model, max_samples, max_limbs),
-                  TransformerWorkspace<float>(nets.critic_model, max_samples, max_limbs)},
+      : actor_ws(nets.actor_model->workspace(max_samples, max_limbs)),
+        critic_ws{nets.critic_model->workspace(max_samples, max_limbs),
+                  nets.critic_model->workspace(max_samples, max_limbs)},
         next_action(static_cast<size_t>(max_samples) * max_limbs),
         target(static_cast<size_t>(max_samples) * max_limbs),
         dq(static_cast<size_t>(max_samples) * max_limbs),
         daction(static_cast<size_t>(max_samples) * max_limbs) {}
 
-  TransformerWorkspace<float> actor_ws;
-  TransformerWorkspace<float> critic_ws[2];
+  std::unique_ptr<ModelWorkspace> actor_ws;
+  std::unique_ptr<ModelWorkspace> critic_ws[2];
   AlignedBuffer<float> next_action, target, dq, daction;  // (Nt) each
 };
 
@@ -74,15 +74,15 @@ struct Td3Learner::ThreadState {
 struct Td3Learner::ChunkState {
   explicit ChunkState(const Td3Networks& nets)
       : actor_grad(nets.actor.size()), critic_grad(nets.critic.size()) {
-    actor_grads = bind_params(nets.actor_model, actor_grad.data());
-    const size_t pc = nets.critic_model.param_floats;
+    actor_grads = nets.actor_model->bind(actor_grad.data());
+    const size_t pc = nets.critic_model->layout().param_floats;
     for (int k = 0; k < 2; ++k)
-      critic_grads[k] = bind_params(nets.critic_model, critic_grad.data() + k * pc);
+      critic_grads[k] = nets.critic_model->bind(critic_grad.data() + k * pc);
   }
 
   AlignedBuffer<float> actor_grad;   // (actor param_floats)
   AlignedBuffer<float> critic_grad;  // (2 x critic param_floats)
-  TransformerParams<float> actor_grads, critic_grads[2];
+  std::unique_ptr<ModelParams> actor_grads, critic_grads[2];
   double critic_loss = 0, actor_loss = 0;
 };
 
@@ -124,56 +124,59 @@ Td3Learner::~Td3Learner() = default;
 void Td3Learner::critic_chunk(ThreadState& ts, ChunkState& cs, const Td3Batch& b, int begin,
                               int end, int n_total) {
   const int L = b.limbs, Bt = end - begin, Nt = Bt * L;
-  const int S = nets_.actor_model.config.features_per_token;
+  const Model& actor = *nets_.actor_model;
+  const Model& critic = *nets_.critic_model;
+  const int S = actor.config().features_per_token;
   const size_t tok = static_cast<size_t>(begin) * L, st = tok * S;
-  const float max_action = nets_.actor_model.config.output_scale;
+  const float max_action = actor.config().output_scale;
   // Target: a' from the target actor with smoothing noise, then the twin target critics.
-  transformer_forward(ts.actor_ws, nets_.actor_model, nets_.actor_target_params,
-                      b.next_state + st, Bt, L);
+  actor.forward(*ts.actor_ws, *nets_.actor_target_params, b.next_state + st, b.parents, Bt, L);
+  const float* next = ts.actor_ws->output();
   for (int i = 0; i < Nt; ++i)
-    ts.next_action[i] =
-        std::clamp(ts.actor_ws.output[i] + b.noise[tok + i], -max_action, max_action);
+    ts.next_action[i] = std::clamp(next[i] + b.noise[tok + i], -max_action, max_action);
   for (int k = 0; k < 2; ++k)
-    critic_forward(ts.critic_ws[k], nets_.critic_model, nets_.critic_target_params[k],
-                   b.next_state + st, ts.next_action.data(), Bt, L);
+    critic_forward(*ts.critic_ws[k], critic, *nets_.critic_target_params[k], b.next_state + st,
+                   ts.next_action.data(), b.parents, Bt, L);
   const float discount = static_cast<float>(config_.discount);
   for (int i = 0; i < Nt; ++i) {
     const int s = begin + i / L;
-    const float q = std::min(ts.critic_ws[0].output[i], ts.critic_ws[1].output[i]);
+    const float q = std::min(ts.critic_ws[0]->output()[i], ts.critic_ws[1]->output()[i]);
     ts.target[i] = b.reward[s] + b.not_done[s] * discount * q;
   }
   // Both critics on (s, a), regressed on y.
   cs.critic_loss = 0;
   for (int k = 0; k < 2; ++k) {
-    critic_forward(ts.critic_ws[k], nets_.critic_model, nets_.critic_params[k], b.state + st,
-                   b.action + tok, Bt, L);
-    const float* q = ts.critic_ws[k].output;
+    critic_forward(*ts.critic_ws[k], critic, *nets_.critic_params[k], b.state + st,
+                   b.action + tok, b.parents, Bt, L);
+    const float* q = ts.critic_ws[k]->output();
     cs.critic_loss += mse_loss_forward(q, ts.target.data(), Nt, n_total);
     zero(ts.dq.data(), Nt);
     mse_loss_backward(ts.dq.data(), q, ts.target.data(), Nt, n_total);
-    critic_backward<float>(nullptr, &cs.critic_grads[k], ts.critic_ws[k], ts.dq.data(),
-                           nets_.critic_model, nets_.critic_params[k]);
+    critic_backward(nullptr, cs.critic_grads[k].get(), *ts.critic_ws[k], ts.dq.data(), critic,
+                    *nets_.critic_params[k]);
   }
 }
 
 void Td3Learner::actor_chunk(ThreadState& ts, ChunkState& cs, const Td3Batch& b, int begin,
                              int end, int n_total) {
   const int L = b.limbs, Bt = end - begin, Nt = Bt * L;
-  const int S = nets_.actor_model.config.features_per_token;
+  const Model& actor = *nets_.actor_model;
+  const Model& critic = *nets_.critic_model;
+  const int S = actor.config().features_per_token;
   const size_t tok = static_cast<size_t>(begin) * L, st = tok * S;
-  transformer_forward(ts.actor_ws, nets_.actor_model, nets_.actor_params, b.state + st, Bt, L);
-  critic_forward(ts.critic_ws[0], nets_.critic_model, nets_.critic_params[0], b.state + st,
-                 ts.actor_ws.output, Bt, L);
-  cs.actor_loss = negative_mean_forward(ts.critic_ws[0].output, Nt, n_total);
+  actor.forward(*ts.actor_ws, *nets_.actor_params, b.state + st, b.parents, Bt, L);
+  critic_forward(*ts.critic_ws[0], critic, *nets_.critic_params[0], b.state + st,
+                 ts.actor_ws->output(), b.parents, Bt, L);
+  cs.actor_loss = negative_mean_forward(ts.critic_ws[0]->output(), Nt, n_total);
   zero(ts.dq.data(), Nt);
   negative_mean_backward(ts.dq.data(), Nt, n_total);
   // The critic is only differentiated for its action input: no critic parameter gradients
   // (PyTorch computes them and the next critic step zeroes them; the result is the same).
   zero(ts.daction.data(), Nt);
-  critic_backward<float>(ts.daction.data(), nullptr, ts.critic_ws[0], ts.dq.data(),
-                         nets_.critic_model, nets_.critic_params[0]);
-  transformer_backward<float>(nullptr, &cs.actor_grads, ts.actor_ws, ts.daction.data(),
-                              nets_.actor_model, nets_.actor_params);
+  critic_backward(ts.daction.data(), nullptr, *ts.critic_ws[0], ts.dq.data(), critic,
+                  *nets_.critic_params[0]);
+  actor.backward(nullptr, cs.actor_grads.get(), *ts.actor_ws, ts.daction.data(),
+                 *nets_.actor_params);
 }
 
 Td3Report Td3Learner::iteration(const Td3Batch& b, int64_t it) {
@@ -185,7 +188,7 @@ Td3Report Td3Learner::iteration(const Td3Batch& b, int64_t it) {
                                 std::to_string(max_batch_) + " x 1.." +
                                 std::to_string(max_limbs_));
   const int n_total = b.batch * b.limbs;
-  const size_t S = static_cast<size_t>(nets_.actor_model.config.features_per_token);
+  const size_t S = static_cast<size_t>(nets_.actor_model->config().features_per_token);
   const struct {
     const char* name;
     const float* data;

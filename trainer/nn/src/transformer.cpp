@@ -26,12 +26,6 @@ void zero(T* p, size_t n) {
 
 }  // namespace
 
-const TensorSlot& TransformerModel::slot(std::string_view name) const {
-  for (const TensorSlot& s : tensors)
-    if (s.name == name) return s;
-  fail("the model has no tensor '" + std::string(name) + "'");
-}
-
 std::string check_config(const NetworkConfig& c) {
   if (std::string why = validate_config(c); !why.empty()) return why;
   const TransformerConfig* t = c.as<TransformerConfig>();
@@ -46,22 +40,7 @@ std::string check_config(const NetworkConfig& c) {
 TransformerModel make_model(const NetworkConfig& config) {
   if (std::string why = check_config(config); !why.empty())
     fail("bad network configuration: " + why);
-  TransformerModel m;
-  m.config = config;
-  size_t offset = 0;
-  for (TensorData& t : expected_tensors(config)) {
-    TensorSlot s;
-    s.name = std::move(t.name);
-    s.shape = std::move(t.shape);
-    s.count = 1;
-    for (uint32_t d : s.shape) s.count *= d;
-    s.offset = offset;
-    offset = round_up(offset + s.count, kSlotAlign);
-    m.parameter_count += static_cast<int64_t>(s.count);
-    m.tensors.push_back(std::move(s));
-  }
-  m.param_floats = offset;
-  return m;
+  return make_layout(config);
 }
 
 template <typename T>
@@ -398,19 +377,6 @@ void init_reference(T* params, const TransformerModel& model, std::mt19937_64& r
   }
   fill_uniform("decoder.weight", 0.1);
   fill_value("decoder.bias", T(0));
-}
-
-std::vector<TensorData> export_tensors(const TransformerModel& model, const float* params) {
-  std::vector<TensorData> out;
-  for (const TensorSlot& s : model.tensors)
-    out.push_back(TensorData{s.name, s.shape,
-                             std::vector<float>(params + s.offset, params + s.offset + s.count)});
-  return out;
-}
-
-std::vector<uint8_t> export_policy(const TransformerModel& model, const float* params,
-                                   const PolicyMetadata& metadata) {
-  return serialize_policy(model.config, metadata, export_tensors(model, params));
 }
 
 template <typename T>

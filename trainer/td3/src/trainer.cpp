@@ -176,8 +176,7 @@ TrainError Trainer::init(const TrainConfig& config, int threads, std::string* er
     learner_ = std::make_unique<nn::Td3Learner>(config_.actor, config_.td3,
                                                 derive_seed(config_.seed, kNetworks),
                                                 config_.batch_size, max_limbs_, threads);
-    actor_ws_ = std::make_unique<nn::TransformerWorkspace<float>>(learner_->networks().actor_model,
-                                                                  1, max_limbs_);
+    actor_ws_ = learner_->networks().actor_model->workspace(1, max_limbs_);
   } catch (const std::exception& e) {
     *error = e.what();
     return TrainError::kBadConfig;
@@ -201,10 +200,11 @@ bool Trainer::random_phase() const {
 bool Trainer::act(int e, const float* tokens, float* actions) {
   const int L = envs_[e]->limbs();
   const nn::Td3Networks& nets = learner_->networks();
-  nn::transformer_forward(*actor_ws_, nets.actor_model, nets.actor_params, tokens, 1, L);
+  nets.actor_model->forward(*actor_ws_, *nets.actor_params, tokens, envs_[e]->parents().data(), 1,
+                            L);
   const double max_action = config_.actor.output_scale;
   for (int l = 0; l < L; ++l) {
-    const double a = actor_ws_->output[l];
+    const double a = actor_ws_->output()[l];
     if (!std::isfinite(a)) return false;
     actions[l] = static_cast<float>(
         std::clamp(a + config_.expl_noise * action_rng_.normal(), -max_action, max_action));
@@ -327,9 +327,15 @@ Trainer::Outcome Trainer::advance(const std::function<bool()>& should_stop) {
       buf.sample(batch_, B, sample_rng_);
       nn::draw_smoothing_noise(noise_.data(), B * L, td3.policy_noise, td3.noise_clip,
                                smoothing_rng_);
-      const nn::Td3Batch b{batch_.state.data(), batch_.action.data(),   batch_.reward.data(),
-                           batch_.not_done.data(), batch_.next_state.data(), noise_.data(),
-                           B, L};
+      const nn::Td3Batch b{batch_.state.data(),
+                           batch_.action.data(),
+                           batch_.reward.data(),
+                           batch_.not_done.data(),
+                           batch_.next_state.data(),
+                           noise_.data(),
+                           B,
+                           L,
+                           envs_[update_env_]->parents().data()};
       nn::Td3Report rep;
       try {
         rep = learner_->iteration(b, update_it_);
@@ -375,7 +381,7 @@ std::vector<uint8_t> Trainer::export_actor(const std::string& created_utc,
         << " mujoco_py_xpos_aliasing=" << config_.env_options.mujoco_py_xpos_aliasing
         << " max_episode_steps=" << config_.max_episode_steps;
   meta.notes = notes.str();
-  return nn::export_policy(nets.actor_model, nets.actor.data(), meta);
+  return nn::export_policy(nets.actor_model->layout(), nets.actor.data(), meta);
 }
 
 // ---- checkpoints ----------------------------------------------------------------------------

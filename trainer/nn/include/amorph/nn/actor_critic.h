@@ -4,6 +4,9 @@
 //   critic: Q      = model(concat(token, action))                 one Q per limb; twin critics
 //           are two independent models of this configuration.
 //
+// critic_forward/critic_backward here are the transformer's own, templated for the double-
+// precision gradient checks; TD3 uses the float ones of model.h, which work on any architecture.
+//
 // Shapes: B samples, L limbs, N = B * L, S features per state token (19 for the SMP suites),
 // A = 1 action per limb, so a critic token has S + 1 features.
 // Cost and errors: as transformer.h (forward/backward allocate nothing; sizes over the

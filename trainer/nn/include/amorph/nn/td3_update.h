@@ -37,6 +37,7 @@
 #include <vector>
 
 #include "amorph/nn/actor_critic.h"
+#include "amorph/nn/model.h"
 #include "amorph/nn/optim.h"
 #include "amorph/nn/team.h"
 #include "amorph/nn/transformer.h"
@@ -65,6 +66,8 @@ struct Td3Batch {
   const float* noise = nullptr;       // (B x L) smoothing noise, already clipped
   int batch = 0;                      // B
   int limbs = 0;                      // L
+  const int* parents = nullptr;       // (L) the body's graph (amorph/body_graph.h); graph
+                                      // architectures need it, the transformer ignores it
 };
 
 // Fills noise (n) with N(0, std²) clipped to [-clip, clip] (TD3's target-policy smoothing).
@@ -88,21 +91,22 @@ struct Td3Report {
   double actor_grad_norm = 0;
 };
 
-// The four networks and two optimisers: everything a checkpoint holds.
+// The four networks and two optimisers: everything a checkpoint holds. The networks are of the
+// actor configuration's architecture (model.h); the critic is critic_config(actor).
 struct Td3Networks {
   Td3Networks(const NetworkConfig& actor_config, uint64_t seed);
 
-  TransformerModel actor_model;
-  TransformerModel critic_model;          // one critic; the twin critic arrays hold two
-  AlignedBuffer<float> actor;             // (actor_model.param_floats)
-  AlignedBuffer<float> actor_target;      // (actor_model.param_floats)
-  AlignedBuffer<float> critic;            // (2 x critic_model.param_floats): Q1 then Q2
-  AlignedBuffer<float> critic_target;     // (2 x critic_model.param_floats)
+  std::unique_ptr<Model> actor_model;
+  std::unique_ptr<Model> critic_model;    // one critic; the twin critic arrays hold two
+  AlignedBuffer<float> actor;             // (actor_model->layout().param_floats)
+  AlignedBuffer<float> actor_target;      // (actor_model->layout().param_floats)
+  AlignedBuffer<float> critic;            // (2 x critic param_floats): Q1 then Q2
+  AlignedBuffer<float> critic_target;     // (2 x critic param_floats)
   AdamState actor_adam;
   AdamState critic_adam;
   // Views of the arrays above.
-  TransformerParams<float> actor_params, actor_target_params;
-  TransformerParams<float> critic_params[2], critic_target_params[2];
+  std::unique_ptr<ModelParams> actor_params, actor_target_params;
+  std::unique_ptr<ModelParams> critic_params[2], critic_target_params[2];
 };
 
 class Td3Learner {

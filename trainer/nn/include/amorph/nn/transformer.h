@@ -5,10 +5,10 @@
 //   F features per token, D d_model, H heads, FF feed-forward width, O outputs per token,
 //   DI = decoder inputs = D (+ F with condition_decoder).
 //
-// The pieces, one plain struct per concept:
+// The pieces, one plain struct per concept (the trainer's Model seam, model.h, wraps them):
 //   TransformerModel        the configuration and where each tensor lives in a flat parameter
-//                           array (canonical order and names of policy.fbs, each tensor 64-byte
-//                           aligned). Immutable; shared by everything below.
+//                           array (a ModelLayout, model.h). Immutable; shared by everything
+//                           below.
 //   TransformerParams<T>    pointers into one flat array of model.param_floats values: used for
 //                           parameters and, with the same layout, for their gradients.
 //   TransformerWorkspace<T> every activation the backward needs plus the backward's working
@@ -33,28 +33,16 @@
 #include <vector>
 
 #include "amorph/nn/buffer.h"
+#include "amorph/nn/model.h"
 #include "amorph/nn/ops.h"
 #include "amorph/policy.h"
 #include "amorph/policy_writer.h"
 
 namespace amorph::nn {
 
-// One tensor of the flat parameter array.
-struct TensorSlot {
-  std::string name;             // policy.fbs name, e.g. "layers.0.in_proj_weight"
-  std::vector<uint32_t> shape;  // PyTorch order (out x in for weights)
-  size_t offset = 0;            // in elements from the start of the array; a multiple of 16
-  size_t count = 0;             // product of shape
-};
-
-struct TransformerModel {
-  NetworkConfig config;
-  std::vector<TensorSlot> tensors;  // the canonical order of expected_tensors(config)
-  size_t param_floats = 0;          // length of a parameter array, alignment padding included
-  int64_t parameter_count = 0;      // real parameters (no padding)
-
-  const TensorSlot& slot(std::string_view name) const;  // throws std::invalid_argument if absent
-};
+// The transformer's layout is a ModelLayout (model.h); make_model checks it is a transformer the
+// trainer can differentiate.
+using TransformerModel = ModelLayout;
 
 // "" when the trainer can build and differentiate this configuration, else what is wrong.
 // Stricter than the runtime's load check: layers >= 1 and a nonzero output_scale with tanh.
@@ -212,11 +200,6 @@ void init_reference(T* params /*(model.param_floats)*/, const TransformerModel& 
 // A uniform draw in [lo, hi) from 53 bits of rng: the same numbers on every platform.
 double uniform(std::mt19937_64& rng, double lo, double hi);
 
-// The tensors of a parameter array, named and shaped as policy.fbs expects, in canonical order.
-std::vector<TensorData> export_tensors(const TransformerModel& model, const float* params);
-// A complete policy file (amorph::serialize_policy) for these parameters.
-std::vector<uint8_t> export_policy(const TransformerModel& model, const float* params,
-                                   const PolicyMetadata& metadata);
 // Copies a loaded policy's tensors into params. Throws std::invalid_argument when the policy's
 // configuration differs from the model's (naming the field).
 template <typename T>

@@ -187,7 +187,7 @@ class Trainer {
   double train_seconds_ = 0;
 
   // Scratch, sized once.
-  std::unique_ptr<nn::TransformerWorkspace<float>> actor_ws_;  // batch 1, for collection
+  std::unique_ptr<nn::ModelWorkspace> actor_ws_;  // batch 1, for collection
   SampledBatch batch_;
   std::vector<float> noise_;                                      // (batch x max_limbs)
   std::vector<std::vector<float>> obs_;                           // per env (L x S)
