@@ -301,6 +301,34 @@ TEST(Activations, TanhForwardAndBackward) {
   }
 }
 
+TEST(Normalize, ForwardAndBackwardAsFNormalize) {
+  // Rows of 6: random, tiny (below the 1e-12 floor: the forward only scales), and zero.
+  std::mt19937_64 rng(12);
+  Vec x = normal_vector(4 * 6, rng), y(x.size()), norm(4), R = normal_vector(x.size(), rng);
+  for (int j = 0; j < 6; ++j) {
+    x[2 * 6 + j] *= 1e-14;
+    x[3 * 6 + j] = 0;
+  }
+  l2_normalize_forward<double>(y.data(), norm.data(), x.data(), 4, 6);
+  for (int r = 0; r < 4; ++r) {
+    double sum = 0;
+    for (int j = 0; j < 6; ++j) sum += x[r * 6 + j] * x[r * 6 + j];
+    const double n = std::max(std::sqrt(sum), 1e-12);
+    EXPECT_DOUBLE_EQ(norm[r], n);
+    for (int j = 0; j < 6; ++j) EXPECT_DOUBLE_EQ(y[r * 6 + j], x[r * 6 + j] / n);
+  }
+  Vec dx(x.size(), 0.0);
+  l2_normalize_backward<double>(dx.data(), R.data(), y.data(), norm.data(), 4, 6);
+  auto loss = [&] {
+    l2_normalize_forward<double>(y.data(), norm.data(), x.data(), 4, 6);
+    return dot(y.data(), R.data(), y.size());
+  };
+  // The first two rows against central differences (the others sit on the floor's kink).
+  expect_gradients_match({{"inp", x.data(), dx.data(), 12}}, loss);
+  // Below the floor the forward divides by the constant 1e-12.
+  for (int j = 0; j < 6; ++j) EXPECT_DOUBLE_EQ(dx[3 * 6 + j], R[3 * 6 + j] / 1e-12);
+}
+
 TEST(Concat, ForwardAndBackward) {
   const int N = 4, CA = 3, CB = 2;
   std::mt19937_64 rng(11);

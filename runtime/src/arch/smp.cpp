@@ -26,47 +26,10 @@ namespace fb = amorph::schema;
 
 namespace {
 
-struct Dims {
-  int F, A, S, M, C, U, H1, H2, O, X;
-  int up_in() const { return U + M * C; }    // [norm(fc1(x)) | children's messages]
-  int down_in() const { return X + M; }      // [own input | the parent's message slice]
-  int head_in(const SmpConfig& s) const {    // what the output heads read
-    if (s.messages == SmpMessages::kNone) return F;
-    if (s.messages == SmpMessages::kBottomUp) return F + M * C;
-    return s.is_critic() ? X + A + M : X + M;
-  }
-};
+using Dims = SmpDims;
 
 Dims dims_of(const NetworkConfig& c, const SmpConfig& s) {
-  Dims d{};
-  d.F = c.features_per_token;
-  d.A = s.action_features;
-  d.S = d.F - d.A;
-  d.M = s.msg_dim;
-  d.C = s.max_children;
-  d.U = s.up_hidden;
-  d.H1 = s.mlp_hidden1;
-  d.H2 = s.mlp_hidden2;
-  d.O = c.outputs_per_token;
-  d.X = s.messages == SmpMessages::kBothWays ? d.M : d.S;
-  return d;
-}
-
-// The module that holds the output heads (and the message base) in the reference's naming.
-std::string head_module(const SmpConfig& s) {
-  if (s.messages == SmpMessages::kBottomUp) return "sNet.";
-  return s.is_critic() ? "critic." : "actor.";
-}
-// The heads: one MLP of O outputs for an actor, O MLPs of one output each (baseQ1..) for a
-// critic.
-std::vector<std::string> head_names(const NetworkConfig& c, const SmpConfig& s) {
-  const std::string module = head_module(s);
-  if (!s.is_critic())
-    return {module + (s.messages == SmpMessages::kNone ? "base." : "action_base.")};
-  std::vector<std::string> names;
-  for (int q = 1; q <= c.outputs_per_token; ++q)
-    names.push_back(module + "baseQ" + std::to_string(q) + ".");
-  return names;
+  return s.dims(c.features_per_token, c.outputs_per_token);
 }
 
 constexpr int kMaxCriticHeads = 8;
@@ -115,9 +78,9 @@ void add_expected_tensors(const NetworkConfig& c, const SmpConfig& s,
     linear("sNet.fc2.", d.up_in(), d.U);
     linear("sNet.fc3.", d.U, d.M);
   }
-  if (s.passes_down()) mlp(head_module(s) + "msg_base.", d.down_in(), d.M * d.C);
+  if (s.passes_down()) mlp(s.head_module() + "msg_base.", d.down_in(), d.M * d.C);
   const int head_outputs = s.is_critic() ? 1 : d.O;
-  for (const std::string& head : head_names(c, s)) mlp(head, d.head_in(s), head_outputs);
+  for (const std::string& head : s.head_names(c.outputs_per_token)) mlp(head, d.head_in(), head_outputs);
 }
 
 double architecture_flops(const NetworkConfig& c, const SmpConfig& s, int n) {
@@ -127,7 +90,7 @@ double architecture_flops(const NetworkConfig& c, const SmpConfig& s, int n) {
   if (s.passes_up()) per_limb += double(d.F) * d.U + double(d.up_in()) * d.U + double(d.U) * d.M;
   if (s.passes_down()) per_limb += mlp(d.down_in(), double(d.M) * d.C);
   const int heads = s.is_critic() ? d.O : 1;
-  per_limb += heads * mlp(d.head_in(s), s.is_critic() ? 1 : d.O);
+  per_limb += heads * mlp(d.head_in(), s.is_critic() ? 1 : d.O);
   return 2.0 * n * per_limb;
 }
 
@@ -209,8 +172,8 @@ class SmpNetwork final : public Network {
       return Mlp{view_linear(policy, name + "l1."), view_linear(policy, name + "l2."),
                  view_linear(policy, name + "l3.")};
     };
-    if (s.passes_down()) msg_base_ = mlp(head_module(s) + "msg_base.");
-    for (const std::string& head : head_names(policy.config(), s)) heads_.push_back(mlp(head));
+    if (s.passes_down()) msg_base_ = mlp(s.head_module() + "msg_base.");
+    for (const std::string& head : s.head_names(policy.config().outputs_per_token)) heads_.push_back(mlp(head));
     if (s.passes_down()) order.insert(order.end(), {&msg_base_.l1, &msg_base_.l2, &msg_base_.l3});
     for (Mlp& head : heads_) order.insert(order.end(), {&head.l1, &head.l2, &head.l3});
     pack_layers(kernels, order, packed_);
@@ -241,7 +204,7 @@ class SmpNetwork final : public Network {
             up ? T * d_.M : 0,
             down ? T * d_.down_in() : 0,
             down ? T * d_.M * d_.C : 0,
-            own_head_in ? T * d_.head_in(s_) : 0,
+            own_head_in ? T * d_.head_in() : 0,
             T * d_.H1,
             T * d_.H2,
             T * d_.O};
@@ -347,7 +310,7 @@ ActStatus SmpNetwork::run(const Batch& b, const Workspace& ws, float* out,
   const KernelSet& k = kernels_;
   const bool critic = s_.is_critic();
   float* head_in = f[kHeadIn];
-  const int HI = d.head_in(s_);
+  const int HI = d.head_in();
 
   if (s_.passes_up()) {
     float *up_in = f[kUpIn], *hidden = f[kUpHidden], *msg_up = f[kMsgUp];

@@ -60,6 +60,34 @@ std::vector<uint8_t> export_policy(const ModelLayout& layout, const float* param
   return serialize_policy(layout.config, metadata, export_tensors(layout, params));
 }
 
+void import_tensors(float* params, const ModelLayout& layout, const Policy& policy) {
+  const NetworkConfig& a = layout.config;
+  const NetworkConfig& b = policy.config();
+  auto differ = [](const std::string& what, const std::string& ours, const std::string& theirs) {
+    throw std::invalid_argument("import_policy: " + what + " is " + theirs +
+                                " in the policy but " + ours + " in the model");
+  };
+  if (std::string(a.architecture_name()) != b.architecture_name())
+    differ("the architecture", a.architecture_name(), b.architecture_name());
+  if (a.features_per_token != b.features_per_token)
+    differ("features_per_token", std::to_string(a.features_per_token),
+           std::to_string(b.features_per_token));
+  if (a.outputs_per_token != b.outputs_per_token)
+    differ("outputs_per_token", std::to_string(a.outputs_per_token),
+           std::to_string(b.outputs_per_token));
+  if (a.output_squash != b.output_squash || a.output_scale != b.output_scale)
+    differ("the output squash or scale", std::to_string(a.output_scale),
+           std::to_string(b.output_scale));
+  for (const TensorSlot& s : layout.tensors) {
+    const TensorView* t = policy.find_tensor(s.name);
+    if (!t) throw std::invalid_argument("import_policy: the policy has no tensor '" + s.name + "'");
+    if (t->shape != s.shape)
+      throw std::invalid_argument("import_policy: tensor '" + s.name +
+                                  "' has another shape in the policy");
+    std::copy(t->data.begin(), t->data.end(), params + s.offset);
+  }
+}
+
 void critic_forward(ModelWorkspace& ws, const Model& critic, const ModelParams& params,
                     const float* state, const float* action, const int* parents, int B, int L) {
   const int F = critic.config().features_per_token, S = F - 1;
@@ -88,9 +116,7 @@ std::unique_ptr<Model> make_train_model(const NetworkConfig& config) {
     std::unique_ptr<Model> operator()(const TransformerConfig&) const {
       return make_transformer_model(config);
     }
-    std::unique_ptr<Model> operator()(const SmpConfig&) const {
-      throw std::invalid_argument("architecture smp: the trainer does not train it yet");
-    }
+    std::unique_ptr<Model> operator()(const SmpConfig&) const { return make_smp_model(config); }
     std::unique_ptr<Model> operator()(const NerveNetConfig&) const {
       throw std::invalid_argument("architecture nervenet: the trainer does not train it yet");
     }

@@ -17,6 +17,8 @@ using detail::ConstRowVecMap;
 using detail::MatMap;
 using detail::RowVecMap;
 
+constexpr double kNormalizeEps = 1e-12;  // F.normalize's default
+
 template <typename T>
 void linear_forward(T* out, const T* inp, const T* weight, const T* bias, const T* residual,
                     int N, int C, int OC) {
@@ -238,6 +240,34 @@ void scale_forward(T* out, const T* x, int n, T scale) {
 }
 
 template <typename T>
+void l2_normalize_forward(T* out, T* norm, const T* inp, int N, int C) {
+  for (int i = 0; i < N; ++i) {
+    const T* x = inp + static_cast<size_t>(i) * C;
+    T* y = out + static_cast<size_t>(i) * C;
+    T sum = 0;
+    for (int j = 0; j < C; ++j) sum += x[j] * x[j];
+    const T n = std::max(std::sqrt(sum), static_cast<T>(kNormalizeEps));
+    norm[i] = n;
+    for (int j = 0; j < C; ++j) y[j] = x[j] / n;
+  }
+}
+
+template <typename T>
+void l2_normalize_backward(T* dinp, const T* dout, const T* out, const T* norm, int N, int C) {
+  for (int i = 0; i < N; ++i) {
+    const T* dy = dout + static_cast<size_t>(i) * C;
+    const T* y = out + static_cast<size_t>(i) * C;
+    T* dx = dinp + static_cast<size_t>(i) * C;
+    const T n = norm[i];
+    // Below eps the forward divided by the constant eps: no projection.
+    T dot = 0;
+    if (n > static_cast<T>(kNormalizeEps))
+      for (int j = 0; j < C; ++j) dot += y[j] * dy[j];
+    for (int j = 0; j < C; ++j) dx[j] += (dy[j] - y[j] * dot) / n;
+  }
+}
+
+template <typename T>
 void concat_forward(T* out, const T* a, const T* b, int N, int CA, int CB) {
   const int C = CA + CB;
   for (int i = 0; i < N; ++i) {
@@ -308,6 +338,8 @@ void negative_mean_backward(T* dx, int n, int n_total, T dloss) {
   template void tanh_forward<T>(T*, const T*, int, T);                                        \
   template void tanh_backward<T>(T*, const T*, const T*, int, T);                             \
   template void scale_forward<T>(T*, const T*, int, T);                                       \
+  template void l2_normalize_forward<T>(T*, T*, const T*, int, int);                          \
+  template void l2_normalize_backward<T>(T*, const T*, const T*, const T*, int, int);         \
   template void concat_forward<T>(T*, const T*, const T*, int, int, int);                     \
   template void concat_backward<T>(T*, T*, const T*, int, int, int);                          \
   template void add_into<T>(T*, const T*, int);                                               \

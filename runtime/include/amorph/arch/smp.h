@@ -3,12 +3,30 @@
 // tensors). Plain data; no allocation.
 #pragma once
 
+#include <string>
+#include <vector>
+
 #include "amorph/body_graph.h"
 
 namespace amorph {
 
 // The reference's two switches: bu (bottom-up) and td (top-down).
 enum class SmpMessages { kBothWays, kBottomUp, kTopDown, kNone };
+
+// The widths the computation uses (schemas/policy.fbs, SmpConfig): F features per token, A
+// action features, S = F - A, M msg_dim, C max_children, U up_hidden, H1/H2 the MLP bases, O
+// outputs per limb, X the limb's own input to the top-down module (M both ways, else S).
+struct SmpDims {
+  int F, A, S, M, C, U, H1, H2, O, X;
+  SmpMessages messages;
+  int up_in() const { return U + M * C; }    // [norm(fc1(x)) | children's messages]
+  int down_in() const { return X + M; }      // [own input | the parent's message slice]
+  int head_in() const {                      // what the output heads read
+    if (messages == SmpMessages::kNone) return F;
+    if (messages == SmpMessages::kBottomUp) return F + M * C;
+    return A > 0 ? X + A + M : X + M;
+  }
+};
 
 struct SmpConfig {
   static constexpr const char* kName = "smp";
@@ -28,6 +46,37 @@ struct SmpConfig {
     return messages == SmpMessages::kBothWays || messages == SmpMessages::kTopDown;
   }
   bool is_critic() const { return action_features > 0; }
+  SmpDims dims(int features_per_token, int outputs_per_token) const {
+    SmpDims d{};
+    d.F = features_per_token;
+    d.A = action_features;
+    d.S = d.F - d.A;
+    d.M = msg_dim;
+    d.C = max_children;
+    d.U = up_hidden;
+    d.H1 = mlp_hidden1;
+    d.H2 = mlp_hidden2;
+    d.O = outputs_per_token;
+    d.X = messages == SmpMessages::kBothWays ? d.M : d.S;
+    d.messages = messages;
+    return d;
+  }
+
+  // The module holding the output heads (and the top-down message base), in the reference's
+  // naming: "sNet." with bottom-up messages only, else "critic." or "actor.".
+  std::string head_module() const {
+    if (messages == SmpMessages::kBottomUp) return "sNet.";
+    return is_critic() ? "critic." : "actor.";
+  }
+  // The output heads' tensor prefixes: one MLP of `outputs` outputs for an actor ("base." without
+  // messages, else "action_base."), one MLP of one output per Q for a critic ("baseQ1." ...).
+  std::vector<std::string> head_names(int outputs) const {
+    if (!is_critic())
+      return {head_module() + (messages == SmpMessages::kNone ? "base." : "action_base.")};
+    std::vector<std::string> names;
+    for (int q = 1; q <= outputs; ++q) names.push_back(head_module() + "baseQ" + std::to_string(q) + ".");
+    return names;
+  }
 };
 
 }  // namespace amorph

@@ -109,6 +109,11 @@ std::vector<TensorData> export_tensors(const ModelLayout& layout, const float* p
 std::vector<uint8_t> export_policy(const ModelLayout& layout, const float* params,
                                    const PolicyMetadata& metadata);
 
+// Copies a policy's tensors into params after checking the architecture, the token and output
+// sizes, the squash and every tensor's shape against layout (architectures check their own
+// settings first); throws std::invalid_argument naming what differs.
+void import_tensors(float* params, const ModelLayout& layout, const Policy& policy);
+
 // The per-limb critic on any model whose tokens are the state and the limb's action:
 //   Q = critic(concat(state, action))  into ws.output() (N x O).
 void critic_forward(ModelWorkspace& ws, const Model& critic, const ModelParams& params,

@@ -134,6 +134,17 @@ void tanh_backward(T* dinp /*(n)*/, const T* dout /*(n)*/, const T* out /*(n)*/,
 template <typename T>
 void scale_forward(T* out /*(n)*/, const T* x /*(n)*/, int n, T scale);
 
+// F.normalize(x, dim=-1) row by row: out = inp / max(|inp|, 1e-12); norm (N) keeps each row's
+// max(|inp|, 1e-12) for the backward. out may equal inp.
+template <typename T>
+void l2_normalize_forward(T* out /*(N x C)*/, T* norm /*(N)*/, const T* inp /*(N x C)*/, int N,
+                          int C);
+// dinp += (dout - out (out . dout)) / norm for rows whose |inp| was above 1e-12, and
+// dout / 1e-12 for the others (where the forward only scaled).
+template <typename T>
+void l2_normalize_backward(T* dinp /*(N x C)*/, const T* dout /*(N x C)*/, const T* out /*(N x C)*/,
+                           const T* norm /*(N)*/, int N, int C);
+
 // Row-wise concatenation: out[i] = (a[i], b[i]).
 template <typename T>
 void concat_forward(T* out /*(N x (CA + CB))*/, const T* a /*(N x CA)*/, const T* b /*(N x CB)*/,
