@@ -96,12 +96,14 @@ std::string read_text_file(const std::string& path) {
 int run_train(int argc, char** argv) {
   ArgParser args(
       "amorph train",
-      "Train one transformer policy on many morphologies at once with TD3 (AMORPHEUS):\n"
+      "Train one policy on many morphologies at once with TD3: the AMORPHEUS transformer, or\n"
+      "SMP (shared modular policies, --arch smp; its twin critic shares its messages):\n"
       "one replay buffer per morphology, lockstep collection rounds, sequential\n"
       "per-morphology updates. Writes DIR/checkpoint.ckpt, DIR/policy.amorph (the actor for\n"
       "the runtime), DIR/metrics.csv, DIR/learning_curve.svg and DIR/config.json.",
       "Every hyperparameter is a --<name> VALUE option below (booleans: 1/0); defaults are the\n"
-      "chosen --config's, which are the paper's for --config paper. A run stops at the end of\n"
+      "chosen --config's for the chosen --arch (paper: the AMORPHEUS scripts, or for SMP the\n"
+      "reference's SMP scripts); settings of the other architecture are refused. A run stops at the end of\n"
       "the round whose total reaches --steps; Ctrl-C (SIGINT/SIGTERM) or --max-minutes stops it\n"
       "at the next safe point with a clean checkpoint (exit status 130 after a signal).\n"
       "--resume continues DIR's run from its checkpoint, with its configuration (options given\n"
@@ -122,7 +124,7 @@ int run_train(int argc, char** argv) {
   args.option("--progress-seconds", "S", "progress line interval inside long update phases",
               "30");
   args.flag("--quiet", "no progress lines");
-  const std::vector<trainer::ConfigField> fields = config_fields(trainer::paper_config());
+  const std::vector<trainer::ConfigField> fields = trainer::all_config_fields();
   for (const trainer::ConfigField& f : fields) {
     if (!f.settable) continue;
     const bool is_bool = f.kind == trainer::ConfigField::Kind::kBool;
@@ -170,7 +172,15 @@ int run_train(int argc, char** argv) {
   if (resume && !args.has("--config")) {
     config = stored;
   } else {
-    std::optional<trainer::TrainConfig> preset = trainer::preset_config(args.str("--config"));
+    // The architecture picks the preset's family: --arch, else the resumed run's, else the
+    // transformer.
+    const std::string arch = args.has("--arch") ? args.str("--arch")
+                             : resume           ? stored.actor.architecture_name()
+                                                : TransformerConfig::kName;
+    if (arch != TransformerConfig::kName && arch != SmpConfig::kName)
+      return args.usage_error("--arch '" + arch + "' is not one of transformer, smp");
+    std::optional<trainer::TrainConfig> preset =
+        trainer::preset_config(args.str("--config"), arch);
     if (!preset)
       return args.usage_error("--config '" + args.str("--config") + "' is not one of " +
                               join(trainer::preset_names()));

@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""Convert a PyTorch state_dict of the AMORPHEUS transformer or of SMP into an amorph policy file.
+"""Convert a PyTorch state_dict (AMORPHEUS transformer, SMP, NerveNet) into an amorph policy file.
 
 --arch transformer (the default): module names follow the reference code: encoder,
 transformer_encoder.layers.{i} (self_attn.in_proj_weight/in_proj_bias, self_attn.out_proj,
@@ -20,18 +20,32 @@ shapes fix msg_dim * max_children and state size + msg_dim but not each: give --
 the reference) or --max-children. A critic outputs each limb's Q1, Q2 (one output per baseQ
 head), an actor max_action * tanh(action).
 
+--arch nervenet: tools/python/nervenet_torch.py's NerveNet (one model shared by every limb; the
+computation is the comment above NerveNetConfig in schemas/policy.fbs), whose state_dict keys are
+the file's tensor names: input, message.{k}, gru (weight_ih, weight_hh, bias_ih, bias_hh),
+output.{k}. hidden_dim, the MLPs' hidden widths (one list for both MLPs, as the schema has it)
+and the outputs per limb are read from the shapes. The number of propagation steps cannot be:
+--propagation-steps is required. --graph says which graph it was trained on: morphology (the
+default, as for SMP and as the original NerveNet), star, line or full. A saved module that says
+its own steps or graph must agree with them. --critic: the tokens are the limb's state and
+action and the file outputs the raw per-limb Q; an actor outputs max_action * tanh(.).
+
 A checkpoint of the whole policy (keys "actor.encoder.weight", "critic1....", or for SMP
-"actor.sNet.0.fc1.weight", "critic.critic.0.baseQ1...") works too: a single common prefix is
-stripped, or pick one with --prefix.
+"actor.sNet.0.fc1.weight", "critic.critic.0.baseQ1...", for NerveNet "actor.gru.weight_ih") works
+too: a single common prefix is stripped, or pick one with --prefix.
 
 --verify checks the result: it runs the model in PyTorch and the written file in `amorph act`
 (--amorph, default build/cli/amorph or amorph on PATH) on the same random tokens for several limb
-counts (SMP: several graphs, a walker's tree, its flipped twin, a star and a line, given to
-`amorph act --parents`), and fails, writing nothing, when they differ by more than 1e-4. The
-PyTorch side is the saved module itself when the file holds one (torch.save(model)): then a wrong
---heads is caught, since the module knows its own. A bare state_dict does not say its head count,
-so it is run in the reference module (tools/python/amorpheus_torch.py, smp_torch.py for SMP)
-built with --heads: that checks the conversion of every tensor and option, not the head count.
+counts (SMP and NerveNet: several robots, a walker's tree, its flipped twin, a star and a line,
+given to `amorph act --parents`; NerveNet also a humanoid-like tree and a single limb), and
+fails, writing nothing, when they differ by more than 1e-4. The PyTorch side is the saved
+module itself when the file holds one (torch.save(model)): then a wrong --heads is caught, since
+the module knows its own. A bare state_dict does not say its head count, so it is run in the
+reference module (tools/python/amorpheus_torch.py, smp_torch.py for SMP) built with --heads:
+that checks the conversion of every tensor and option, not the head count.
+For NerveNet likewise: a saved nervenet_torch.NerveNet runs with its own propagation steps and
+graph (and must agree with the flags); a bare state_dict runs in nervenet_torch's module built
+with --propagation-steps and --graph.
 
 Needs Debian's python3-torch and python3-flatbuffers, and flatc (flatbuffers-compiler) to
 generate the schema's Python module. Run with /usr/bin/python3.
@@ -77,13 +91,15 @@ def load_schema_module():
         raise ConversionError("flatc failed: " + e.stderr.decode(errors="replace"))
     sys.path.insert(0, out)
     import amorph.schema.Metadata as Metadata
+    import amorph.schema.NerveNetConfig as NerveNetConfig
     import amorph.schema.NetworkConfig as NetworkConfig
     import amorph.schema.Policy as Policy
     import amorph.schema.SmpConfig as SmpConfig
     import amorph.schema.Tensor as Tensor
     import amorph.schema.TransformerConfig as TransformerConfig
-    return dict(Metadata=Metadata, NetworkConfig=NetworkConfig, Policy=Policy,
-                SmpConfig=SmpConfig, Tensor=Tensor, TransformerConfig=TransformerConfig)
+    return dict(Metadata=Metadata, NerveNetConfig=NerveNetConfig, NetworkConfig=NetworkConfig,
+                Policy=Policy, SmpConfig=SmpConfig, Tensor=Tensor,
+                TransformerConfig=TransformerConfig)
 
 
 def default_token_layout(features, critic):
@@ -177,9 +193,10 @@ def build_tensors(state, heads):
 
 
 # The union Architecture's member numbers and the schema's enums (schemas/policy.fbs).
-ARCH_TRANSFORMER, ARCH_SMP = 1, 2
+ARCH_TRANSFORMER, ARCH_SMP, ARCH_NERVENET = 1, 2, 3
 SMP_MESSAGES = {"both_ways": 0, "bottom_up": 1, "top_down": 2, "none": 3}
-GRAPH_KINDS = {"morphology": 0, "star": 1, "line": 2}
+GRAPH_KINDS = {"morphology": 0, "star": 1, "line": 2}  # SMP's graphs
+NERVENET_GRAPH_KINDS = dict(GRAPH_KINDS, full=3)      # NerveNet's: the fully connected one too
 
 
 def write_transformer_table(b, config, schema):
@@ -211,6 +228,21 @@ def write_smp_table(b, config, schema):
     T.AddMlpHidden2(b, config["mlp_hidden2"])
     T.AddActionFeatures(b, config["action_features"])
     return ARCH_SMP, T.End(b)
+
+
+def write_nervenet_table(b, config, schema):
+    """NerveNetConfig, as runtime/src/arch/nervenet.cpp's write_arch_table writes it."""
+    T = schema["NerveNetConfig"]
+    T.StartMlpHiddenVector(b, len(config["mlp_hidden"]))
+    for w in reversed(config["mlp_hidden"]):
+        b.PrependUint32(w)
+    widths_off = b.EndVector()
+    T.Start(b)
+    T.AddGraph(b, NERVENET_GRAPH_KINDS[config["graph"]])
+    T.AddHiddenDim(b, config["hidden_dim"])
+    T.AddPropagationSteps(b, config["propagation_steps"])
+    T.AddMlpHidden(b, widths_off)
+    return ARCH_NERVENET, T.End(b)
 
 
 def serialize(config, tensors, metadata, schema):
@@ -249,7 +281,8 @@ def serialize(config, tensors, metadata, schema):
     tensors_off = b.EndVector()
 
     layout_off = b.CreateString(config["token_layout"])
-    writer = {"transformer": write_transformer_table, "smp": write_smp_table}[config["arch"]]
+    writer = {"transformer": write_transformer_table, "smp": write_smp_table,
+              "nervenet": write_nervenet_table}[config["arch"]]
     arch_type, arch_off = writer(b, config, schema)
     NetworkConfig.Start(b)
     NetworkConfig.AddFeaturesPerToken(b, config["features"])
@@ -815,12 +848,236 @@ def verify_smp(state, critic, max_action, prefix, graph, msg_dim, max_children, 
     return worst, [name for name, _, _ in robots]
 
 
+# NerveNet (--arch nervenet) ------------------------------------------------------------------
+
+NERVENET_ANCHOR = "gru.weight_ih"
+NERVENET_MAX_MLP_HIDDEN = 4  # runtime/include/amorph/arch/nervenet.h, kMaxMlpLayers
+NERVENET_MAX_STEPS = 16      # schemas/policy.fbs, propagation_steps 0..16
+
+
+def strip_nervenet_prefix(state, prefix):
+    """The keys of the one NerveNet to convert, its prefix (if any) taken off."""
+    if prefix is None:
+        prefixes = sorted({k[:-len(NERVENET_ANCHOR)] for k in state
+                           if k.endswith(NERVENET_ANCHOR)
+                           and (k == NERVENET_ANCHOR or k[-len(NERVENET_ANCHOR) - 1] == ".")})
+        if not prefixes:
+            raise ConversionError(
+                "no NerveNet in the state_dict: expected keys input.weight, message.0.weight, "
+                "gru.weight_ih, output.0.weight (tools/python/nervenet_torch.py)")
+        if len(prefixes) != 1:
+            raise ConversionError(
+                "cannot tell which model to convert: prefixes %s hold a NerveNet; pick one "
+                "with --prefix" % prefixes)
+        prefix = prefixes[0]
+    out = {k[len(prefix):]: v for k, v in state.items() if k.startswith(prefix)}
+    if not out:
+        raise ConversionError("no keys start with prefix '%s'" % prefix)
+    return out, prefix
+
+
+def build_nervenet_tensors(state, shown=lambda k: k):
+    """(config, tensors) of a NerveNet state_dict (nervenet_torch's layout), its prefix already
+    stripped; every shape is checked against the others. shown(key) names a key in an error."""
+    used = []
+
+    def get(name):
+        if name not in state:
+            raise ConversionError("state_dict has no '%s'" % shown(name))
+        used.append(name)
+        return state[name].detach().cpu().float().numpy()
+
+    def linear(name, inputs=None, outputs=None):
+        w, b = get(name + "weight"), get(name + "bias")
+        if w.ndim != 2:
+            raise ConversionError("%s must be 2-D, got shape %s"
+                                  % (shown(name + "weight"), tuple(w.shape)))
+        if b.shape != (w.shape[0],):
+            raise ConversionError("%s has shape %s, expected (%d,) (%s is %s)"
+                                  % (shown(name + "bias"), tuple(b.shape), w.shape[0],
+                                     shown(name + "weight"), tuple(w.shape)))
+        for what, want, got in (("inputs", inputs, w.shape[1]), ("outputs", outputs, w.shape[0])):
+            if want is not None and got != want[0]:
+                raise ConversionError("%s has %d %s, expected %d (%s)"
+                                      % (shown(name + "weight"), got, what, want[0], want[1]))
+        return w.shape
+
+    def layers_of(mlp):
+        ids = sorted({int(m.group(1)) for k in state
+                      for m in [re.match(re.escape(mlp) + r"\.(\d+)\.", k)] if m})
+        if not ids:
+            raise ConversionError("state_dict has no '%s'" % shown(mlp + ".0.weight"))
+        if ids != list(range(len(ids))):
+            raise ConversionError("the %s MLP's layers are not numbered 0..n-1: %s"
+                                  % (shown(mlp), ids))
+        if len(ids) > NERVENET_MAX_MLP_HIDDEN + 1:
+            raise ConversionError("the %s MLP has %d layers: amorph's NerveNet takes at most %d "
+                                  "hidden layers" % (shown(mlp), len(ids), NERVENET_MAX_MLP_HIDDEN))
+        return len(ids)
+
+    H, F = linear("input.")
+    n_message, n_output = layers_of("message"), layers_of("output")
+    if n_message != n_output:
+        raise ConversionError("the message MLP has %d layers and the output MLP %d: amorph's "
+                              "NerveNet has one list of hidden widths for both"
+                              % (n_message, n_output))
+    widths, width = [], H
+    for k in range(n_message):
+        last = k + 1 == n_message
+        out, _ = linear("message.%d." % k, (width, "the previous layer's outputs" if k else
+                                            "hidden_dim, input.weight's outputs"),
+                        (H, "hidden_dim: the message MLP ends in the state's size") if last
+                        else None)
+        if not last:
+            widths.append(out)
+        width = out
+    for name, shape in (("gru.weight_ih", (3 * H, H)), ("gru.weight_hh", (3 * H, H)),
+                        ("gru.bias_ih", (3 * H,)), ("gru.bias_hh", (3 * H,))):
+        t = get(name)
+        if tuple(t.shape) != shape:
+            raise ConversionError("%s has shape %s, expected %s (a GRUCell of hidden_dim %d)"
+                                  % (shown(name), tuple(t.shape), shape, H))
+    width = H
+    for k in range(n_output):
+        last = k + 1 == n_output
+        out, _ = linear("output.%d." % k, (width, "the previous layer's outputs" if k else
+                                           "hidden_dim"),
+                        None if last else (widths[k], "message.%d's outputs: one list of hidden "
+                                                      "widths for both MLPs" % k))
+        width = out
+    O = width
+    unused = sorted(set(state) - set(used))
+    if unused:
+        raise ConversionError("state_dict key '%s' is not part of a NerveNet (input, message.k, "
+                              "gru, output.k)" % shown(unused[0]))
+    for key, value, most in (("features", F, 1024), ("hidden_dim", H, 4096), ("outputs", O, 1024)):
+        if not 1 <= value <= most:
+            raise ConversionError("%s = %d is outside what amorph runs (1..%d)"
+                                  % (key, value, most))
+    for w in widths:
+        if not 1 <= w <= 4096:
+            raise ConversionError("mlp_hidden width %d is outside what amorph runs (1..4096)" % w)
+    # The runtime's tensor order (runtime/src/arch/nervenet.cpp, add_expected_tensors).
+    order = (["input."] + ["message.%d." % k for k in range(n_message)])
+    names = [n + p for n in order for p in ("weight", "bias")]
+    names += ["gru.weight_ih", "gru.weight_hh", "gru.bias_ih", "gru.bias_hh"]
+    names += ["output.%d.%s" % (k, p) for k in range(n_output) for p in ("weight", "bias")]
+    tensors = []
+    for name in names:
+        t = state[name].detach().cpu().float().numpy()
+        if not np.all(np.isfinite(t)):
+            raise ConversionError("tensor %s holds NaN or infinity" % shown(name))
+        tensors.append((name, t))
+    return dict(features=F, outputs=O, hidden_dim=H, mlp_hidden=widths), tensors
+
+
+def nervenet_saved(module, prefix):
+    """The saved module at `prefix` if it is a NerveNet that knows its own settings
+    (nervenet_torch.NerveNet: propagation_steps and graph), else None."""
+    sub = saved_submodule(module, prefix) if module is not None else None
+    if sub is None or not isinstance(getattr(sub, "propagation_steps", None), int) or \
+            getattr(sub, "graph", None) not in NERVENET_GRAPH_KINDS:
+        return None
+    return sub
+
+
+def nervenet_config(state, prefix, propagation_steps, graph, module=None):
+    """(config, tensors, canonical state, the saved module or None) of a NerveNet state_dict."""
+    if propagation_steps is None:
+        raise ConversionError("--propagation-steps is required for --arch nervenet: the shapes "
+                              "cannot tell it (4 in the original)")
+    if not 0 <= propagation_steps <= NERVENET_MAX_STEPS:
+        raise ConversionError("--propagation-steps %d: must be in 0..%d"
+                              % (propagation_steps, NERVENET_MAX_STEPS))
+    if graph not in NERVENET_GRAPH_KINDS:
+        raise ConversionError("--graph %s: NerveNet runs on %s" % (graph,
+                              ", ".join(sorted(NERVENET_GRAPH_KINDS))))
+    state, prefix = strip_nervenet_prefix(state, prefix)
+    saved = nervenet_saved(module, prefix)
+    if saved is not None:
+        for flag, given, own in (("--propagation-steps", propagation_steps,
+                                  saved.propagation_steps), ("--graph", graph, saved.graph)):
+            if given != own:
+                raise ConversionError("%s %s contradicts the saved module, which says %s"
+                                      % (flag, given, own))
+    cfg, tensors = build_nervenet_tensors(state, shown=lambda k: prefix + k)
+    cfg.update(propagation_steps=propagation_steps, graph=graph)
+    return cfg, tensors, state, saved
+
+
+def convert_nervenet(state, critic=False, max_action=1.0, prefix=None, graph="morphology",
+                     propagation_steps=None, token_layout=None, trained_on=(), training_steps=0,
+                     notes="", module=None):
+    """Returns the bytes of a policy file for a NerveNet state_dict (nervenet_torch's layout)."""
+    cfg, tensors = nervenet_config(state, prefix, propagation_steps, graph, module)[:2]
+    cfg.update(arch="nervenet", critic=critic, output_scale=1.0 if critic else max_action,
+               token_layout=token_layout or default_token_layout(cfg["features"], critic))
+    return serialize(cfg, tensors, make_metadata(critic, trained_on, training_steps, notes),
+                     load_schema_module())
+
+
+# The robots --verify runs a NerveNet file on, by their own trees (the file's graph kind is made
+# from them, as the runtime makes it; every robot fits: NerveNet has no message slots).
+NERVENET_VERIFY_ROBOTS = (
+    ("walker", [-1, 0, 1, 2, 0, 4, 5]),
+    ("flipped walker", [-2, 0, 1, 2, 0, 4, 5]),
+    ("humanoid", [-1, 0, 1, 2, 3, 4, 2, 6, 7, 0, 9, 0, 11]),
+    ("star", [-1, 0, 0, 0, 0]),
+    ("line", [-1, 0, 1, 2, 3]),
+    ("single limb", [-1]),
+)
+
+
+def nervenet_model(cfg, canon, saved=None):
+    """The PyTorch NerveNet to check against: the saved module, else nervenet_torch's built from
+    cfg with the state_dict's weights."""
+    import nervenet_torch
+    if saved is not None:
+        return saved
+    model = nervenet_torch.NerveNet(cfg["features"], cfg["outputs"], hidden_dim=cfg["hidden_dim"],
+                                    propagation_steps=cfg["propagation_steps"],
+                                    mlp_hidden=cfg["mlp_hidden"], graph=cfg["graph"])
+    try:
+        model.load_state_dict({k: v.float() for k, v in canon.items()})
+    except RuntimeError as e:
+        raise ConversionError("--verify: the state_dict does not fit nervenet_torch's module: %s"
+                              % e)
+    return model
+
+
+def verify_nervenet(state, critic, max_action, prefix, graph, propagation_steps, policy_path,
+                    amorph, module=None):
+    """Largest |PyTorch - amorph act --parents| over random tokens on NERVENET_VERIFY_ROBOTS,
+    and the robots' names."""
+    import torch
+    cfg, _, canon, saved = nervenet_config(state, prefix, propagation_steps, graph, module)
+    model = nervenet_model(cfg, canon, saved)
+    model.eval()
+    rng = np.random.default_rng(0)
+    worst = 0.0
+    for _, parents in NERVENET_VERIFY_ROBOTS:
+        tokens = rng.standard_normal((len(parents), cfg["features"])).astype(np.float32)
+        try:
+            with torch.no_grad():
+                want = model(torch.from_numpy(tokens), parents).reshape(len(parents), -1).numpy()
+        except Exception as e:  # a saved module of another shape or signature
+            raise ConversionError("--verify: running the PyTorch model failed: %s" % e)
+        if not critic:
+            want = max_action * np.tanh(want)
+        got = amorph_act(amorph, policy_path, tokens, parents)
+        if got.shape != want.shape:
+            raise ConversionError("--verify: amorph act gave %s values, PyTorch %s"
+                                  % (got.shape, want.shape))
+        worst = max(worst, float(np.max(np.abs(got - want))))
+    return worst, [name for name, _ in NERVENET_VERIFY_ROBOTS]
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter,
                                  epilog=__doc__.split("\n\n", 1)[1])
     ap.add_argument("--state-dict", required=True, metavar="FILE", help="torch.save'd state_dict")
-    ap.add_argument("--arch", choices=("transformer", "smp"), default="transformer",
+    ap.add_argument("--arch", choices=("transformer", "smp", "nervenet"), default="transformer",
                     help="the network's architecture (transformer)")
     ap.add_argument("--heads", type=int,
                     help="attention heads (2 in the paper); required for the transformer")
@@ -829,8 +1086,11 @@ def main(argv=None):
     ap.add_argument("--prefix", help="keep only keys with this prefix (e.g. 'critic1.')")
     ap.add_argument("--pre-norm", action="store_true", help="the layers were built norm_first")
     ap.add_argument("--max-action", type=float, default=1.0, help="actor output scale (1.0)")
-    ap.add_argument("--graph", choices=sorted(GRAPH_KINDS),
-                    help="smp: the graph it was trained on (morphology)")
+    ap.add_argument("--graph", choices=sorted(NERVENET_GRAPH_KINDS),
+                    help="smp, nervenet: the graph it was trained on (morphology); full is "
+                    "nervenet's only")
+    ap.add_argument("--propagation-steps", type=int, metavar="T",
+                    help="nervenet: propagation steps (4 in the original); required there")
     ap.add_argument("--msg-dim", type=int, metavar="M",
                     help="smp: message size, where the shapes do not fix it (top-down only)")
     ap.add_argument("--max-children", type=int, metavar="C",
@@ -842,12 +1102,27 @@ def main(argv=None):
                     help="run PyTorch and amorph on the same tokens; fail on a mismatch")
     ap.add_argument("--amorph", metavar="PATH", help="the amorph program for --verify")
     args = ap.parse_args(argv)
-    smp = args.arch == "smp"
-    if smp:
+    smp, nervenet = args.arch == "smp", args.arch == "nervenet"
+    if smp or nervenet:
         for flag, given in (("--heads", args.heads is not None), ("--pre-norm", args.pre_norm)):
             if given:
-                ap.error("%s is a transformer setting: --arch smp has no attention layers "
-                         "(leave %s out)" % (flag, flag))
+                ap.error("%s is a transformer setting: --arch %s has no attention layers "
+                         "(leave %s out)" % (flag, args.arch, flag))
+    if smp:
+        if args.graph == "full":  # as argparse says it: SMP's --graph choices have no full
+            ap.error("argument --graph: invalid choice: 'full' (choose from %s; full is "
+                     "--arch nervenet's only)" % ", ".join(repr(g) for g in sorted(GRAPH_KINDS)))
+        if args.propagation_steps is not None:
+            ap.error("--propagation-steps is a NerveNet setting: give --arch nervenet, or leave "
+                     "it out")
+    elif nervenet:
+        if args.propagation_steps is None:
+            ap.error("the following arguments are required for --arch nervenet: "
+                     "--propagation-steps (the shapes cannot tell it; 4 in the original)")
+        for flag, value in (("--msg-dim", args.msg_dim), ("--max-children", args.max_children)):
+            if value is not None:
+                ap.error("%s is an SMP setting: --arch nervenet has no message slots (leave it "
+                         "out)" % flag)
     else:
         if args.heads is None:
             ap.error("the following arguments are required: --heads")
@@ -855,6 +1130,9 @@ def main(argv=None):
                             ("--max-children", args.max_children)):
             if value is not None:
                 ap.error("%s is an SMP setting: give --arch smp, or leave it out" % flag)
+        if args.propagation_steps is not None:
+            ap.error("--propagation-steps is a NerveNet setting: give --arch nervenet, or leave "
+                     "it out")
     graph = args.graph or "morphology"
     common = dict(critic=args.critic, max_action=args.max_action, prefix=args.prefix,
                   token_layout=args.token_layout,
@@ -867,6 +1145,9 @@ def main(argv=None):
             data = convert_smp(state, graph=graph, msg_dim=args.msg_dim,
                                max_children=args.max_children, module=module,
                                on_note=lambda text: print("note: " + text), **common)
+        elif nervenet:
+            data = convert_nervenet(state, graph=graph, propagation_steps=args.propagation_steps,
+                                    module=module, **common)
         else:
             data = convert(state, args.heads, pre_norm=args.pre_norm, **common)
     except ConversionError as e:
@@ -883,6 +1164,13 @@ def main(argv=None):
                                            find_amorph(args.amorph), module)
                 what = "%d robots (%s)" % (len(robots), ", ".join(robots))
                 hint = "" if args.critic else " (a wrong --max-action?)"
+            elif nervenet:
+                worst, robots = verify_nervenet(state, args.critic, args.max_action, args.prefix,
+                                                graph, args.propagation_steps, tmp,
+                                                find_amorph(args.amorph), module)
+                what = "%d robots (%s)" % (len(robots), ", ".join(robots))
+                hint = " (a wrong --propagation-steps or --graph%s?)" % (
+                    "" if args.critic else ", --max-action")
             else:
                 worst = verify(state, args.heads, args.critic, args.pre_norm, args.max_action,
                                args.prefix, tmp, find_amorph(args.amorph), module)

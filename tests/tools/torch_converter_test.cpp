@@ -2,14 +2,17 @@
 // reference's module layout) with random weights is saved, converted by the real converter and
 // run by the runtime; outputs must match PyTorch's for several shapes and limb counts. The same
 // for SMP (tools/python/smp_torch.py, the reference's ModularActor / ModularCritic layout): every
-// message variant, actor and critic, on several robots' graphs and the policy's graph kinds. Also
-// the converter's refusals. Needs /usr/bin/python3 with Debian's python3-torch (tools/setup.sh).
+// message variant, actor and critic, on several robots' graphs and the policy's graph kinds. And
+// for NerveNet (tools/python/nervenet_torch.py): every graph kind, actor and critic, several
+// sizes, on a walker, its flipped twin, a humanoid-like tree, a star and one limb. Also the
+// converter's refusals. Needs /usr/bin/python3 with Debian's python3-torch (tools/setup.sh).
 #include <gtest/gtest.h>
 
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <map>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -416,6 +419,215 @@ TEST(TorchConverter, VerifySmp) {
   CommandResult bare = run_command(conv + "/state.pt --graph line --out " + dir + "/bare.amorph");
   EXPECT_EQ(bare.status, 0) << bare.output;
   EXPECT_NE(bare.output.find("verified"), std::string::npos) << bare.output;
+}
+
+// NerveNet. tests/tools/nervenet_reference_case.py writes every case in one Python process (torch
+// loads once): a NerveNet of nervenet_torch.py with random weights, saved as a state_dict and
+// converted by the converter's command line (its main()), and PyTorch's outputs on each robot,
+// given to act() by the robot's own tree (the runtime makes the policy's graph kind from it).
+struct NerveNetCase {
+  int F = 0, O = 0, graph = 0, H = 0, T = 0, critic = 0, status = -1;
+  float scale = 0;
+  std::vector<int> mlp_hidden;
+};
+
+const std::string kNerveNetDir = ::testing::TempDir() + "/nervenet_cases";
+
+// Every case, from one run of the script (made on first use); "" when it ran, else its output.
+const std::map<std::string, NerveNetCase>& nervenet_cases(std::string* failure) {
+  static std::string failed;
+  static const std::map<std::string, NerveNetCase> cases = [] {
+    std::map<std::string, NerveNetCase> out;
+    const CommandResult made = run_command("/usr/bin/python3 " + kRoot +
+                                           "/tests/tools/nervenet_reference_case.py --cases " +
+                                           kNerveNetDir);
+    if (made.status != 0) {
+      failed = made.output.empty() ? "no output" : made.output;
+      return out;
+    }
+    std::istringstream lines(made.output);
+    for (std::string line; std::getline(lines, line);) {
+      std::istringstream in(line);
+      std::string name;
+      NerveNetCase c;
+      int widths = 0;
+      if (!(in >> name >> c.F >> c.O >> c.graph >> c.H >> c.T >> c.critic >> c.scale >> widths))
+        continue;
+      c.mlp_hidden.resize(static_cast<size_t>(widths));
+      for (int& w : c.mlp_hidden) in >> w;
+      out[name] = c;
+    }
+    return out;
+  }();
+  *failure = failed;
+  return cases;
+}
+
+class NerveNetTorchParity : public ::testing::TestWithParam<const char*> {};
+
+TEST_P(NerveNetTorchParity, RuntimeMatchesPyTorch) {
+  std::string failure;
+  const auto& cases = nervenet_cases(&failure);
+  ASSERT_EQ(failure, "") << "nervenet_reference_case.py --cases failed";
+  ASSERT_EQ(cases.count(GetParam()), 1u) << GetParam() << " is not one of the script's cases";
+  const NerveNetCase& want = cases.at(GetParam());
+  const std::string dir = kNerveNetDir + "/" + GetParam();
+  LoadResult r = Policy::load_file(dir + "/model.amorph");
+  ASSERT_TRUE(r.ok()) << r.message;
+  EXPECT_EQ(r.policy->format_major(), 2);
+  EXPECT_EQ(r.policy->format_minor(), 0);
+  const NetworkConfig& config = r.policy->config();
+  const NerveNetConfig* nn = config.as<NerveNetConfig>();
+  ASSERT_NE(nn, nullptr) << "not a NerveNet file";
+  const int F = want.F, O = want.O;
+  EXPECT_EQ(config.features_per_token, F);
+  ASSERT_EQ(config.outputs_per_token, O);
+  EXPECT_EQ(config.output_squash, want.critic ? OutputSquash::kIdentity : OutputSquash::kTanh);
+  EXPECT_FLOAT_EQ(config.output_scale, want.scale);
+  EXPECT_EQ(static_cast<int>(nn->graph), want.graph);
+  EXPECT_EQ(nn->hidden_dim, want.H);
+  EXPECT_EQ(nn->propagation_steps, want.T);
+  EXPECT_EQ(nn->mlp_hidden, want.mlp_hidden);
+  EXPECT_EQ(r.policy->metadata().role, want.critic ? "critic" : "actor");
+
+  const std::vector<SmpRobot> robots = read_robots(dir + "/robots.txt");
+  ASSERT_EQ(robots.size(), 5u) << "the case lost its robots";
+  int max_limbs = 0;
+  for (const SmpRobot& robot : robots) max_limbs = std::max(max_limbs, robot.limbs);
+  auto s = Session::create(r.policy, max_limbs, static_cast<int>(robots.size()));
+  ASSERT_TRUE(s.ok()) << s.message;
+  std::vector<float> all_tokens, all_outputs;
+  std::vector<int> all_parents, all_limbs;
+  double worst = 0, share = 0;  // the largest error, and the largest share of the tolerance
+  for (const SmpRobot& robot : robots) {
+    auto tokens = read_floats(dir + "/tokens_" + robot.name + ".f32");
+    auto expected = read_floats(dir + "/expected_" + robot.name + ".f32");
+    ASSERT_EQ(tokens.size(), static_cast<size_t>(robot.limbs * F)) << robot.name;
+    ASSERT_EQ(expected.size(), static_cast<size_t>(robot.limbs * O)) << robot.name;
+    std::vector<float> out(expected.size());
+    ASSERT_EQ(s.session->act(tokens.data(), robot.parents.data(), robot.limbs, out.data()),
+              ActStatus::kOk)
+        << robot.name;
+    // float32 on both sides, summed in different orders (PyTorch averages with a matrix
+    // product), through up to 5 propagation steps of a GRU; the weights are heavier than
+    // trained ones (N(0, 1/fan_in)). Measured: at most 3.0e-7 absolute over every case and
+    // robot (the printout below; 5.4e-7 with seeds 1-3), at most 3.5% of the tolerance; a
+    // wrong graph errs by more than 1e-3 (nervenet_reference_case.py checks that its cases
+    // tell the graph kinds apart by that much).
+    EXPECT_TRUE(testing::all_close(out, expected, expected.size(), 1e-5, 1e-5))
+        << GetParam() << " on the " << robot.name;
+    for (size_t i = 0; i < out.size(); ++i) {
+      const double d = std::abs(static_cast<double>(out[i]) - expected[i]);
+      worst = std::max(worst, d);
+      share = std::max(share, d / (1e-5 + 1e-5 * std::abs(static_cast<double>(expected[i]))));
+    }
+    // NerveNet ignores the flipped mark: the plain root gives the same outputs.
+    if (robot.parents[0] == kFlippedRoot) {
+      std::vector<int> plain = robot.parents;
+      plain[0] = kNoParent;
+      std::vector<float> unflipped(expected.size());
+      ASSERT_EQ(s.session->act(tokens.data(), plain.data(), robot.limbs, unflipped.data()),
+                ActStatus::kOk);
+      EXPECT_EQ(unflipped, out) << robot.name << " with a plain root";
+    }
+    // Star, line and full graphs are made from the limb count: a call without parents is the
+    // same. The morphology graph needs them.
+    std::vector<float> no_graph(expected.size());
+    const ActStatus without = s.session->act(tokens.data(), robot.limbs, no_graph.data());
+    if (nn->graph == GraphKind::kMorphology) {
+      EXPECT_EQ(without, ActStatus::kMissingGraph) << robot.name;
+    } else {
+      ASSERT_EQ(without, ActStatus::kOk) << robot.name;
+      EXPECT_EQ(no_graph, out) << robot.name << " without parents";
+    }
+    all_tokens.insert(all_tokens.end(), tokens.begin(), tokens.end());
+    all_parents.insert(all_parents.end(), robot.parents.begin(), robot.parents.end());
+    all_limbs.push_back(robot.limbs);
+    all_outputs.insert(all_outputs.end(), out.begin(), out.end());
+  }
+  std::printf("[ nervenet parity ] %s: max |amorph - PyTorch| %.3g (%.1f%% of the tolerance) "
+              "over %zu robots\n", GetParam(), worst, 100 * share, robots.size());
+  // Every robot in one act_batch: each robot's outputs must be the ones its own act() gave.
+  std::vector<float> batched(all_outputs.size());
+  ASSERT_EQ(s.session->act_batch(all_tokens.data(), all_parents.data(), all_limbs.data(),
+                                 static_cast<int>(robots.size()), batched.data()),
+            ActStatus::kOk);
+  EXPECT_EQ(batched, all_outputs) << "act_batch differs from act() by up to "
+                                  << max_abs_diff(batched, all_outputs);
+}
+
+INSTANTIATE_TEST_SUITE_P(Cases, NerveNetTorchParity,
+                         ::testing::Values("actor_morphology", "actor_star", "actor_line",
+                                           "actor_full_two_outputs", "actor_no_propagation",
+                                           "critic_morphology", "critic_star_no_hidden",
+                                           "critic_line_two_outputs", "critic_full"));
+
+// The converter's NerveNet refusals and --verify, each one call of its main() in one Python
+// process (nervenet_reference_case.py --cli): usage errors exit 2, what it cannot convert 1.
+TEST(TorchConverter, NerveNetRefusalsAndVerify) {
+  const std::string dir = ::testing::TempDir() + "/nervenet_cli";
+  const CommandResult made = run_command("/usr/bin/python3 " + kRoot +
+                                         "/tests/tools/nervenet_reference_case.py --cli " + dir +
+                                         " --amorph " + kAmorph);
+  ASSERT_EQ(made.status, 0) << made.output;
+  std::map<std::string, std::pair<int, std::string>> said;
+  {
+    std::istringstream lines(made.output);
+    for (std::string line; std::getline(lines, line);) {
+      std::istringstream in(line);
+      std::string name;
+      int status = -1;
+      if (in >> name >> status) said[name] = {status, line};
+    }
+  }
+  auto expect = [&](const std::string& name, int status, const std::string& text) {
+    ASSERT_EQ(said.count(name), 1u) << name << " did not run:\n" << made.output;
+    EXPECT_EQ(said[name].first, status) << said[name].second;
+    EXPECT_NE(said[name].second.find(text), std::string::npos) << said[name].second;
+  };
+  // Usage errors: the steps cannot be read from the shapes; other architectures' settings.
+  expect("no_steps", 2, "required for --arch nervenet: --propagation-steps");
+  expect("heads", 2, "--heads is a transformer setting: --arch nervenet");
+  expect("msg_dim", 2, "--msg-dim is an SMP setting: --arch nervenet has no message slots");
+  expect("smp_full", 2, "invalid choice: 'full'");  // the full graph stays NerveNet's
+  expect("smp_steps", 2, "--propagation-steps is a NerveNet setting");
+  expect("steps_range", 1, "--propagation-steps 17: must be in 0..16");
+  expect("not_nervenet", 1, "no SMP network in the state_dict");
+  // Broken state_dicts, each one edit of a good one, named as the file names them.
+  expect("missing", 1, "state_dict has no 'gru.bias_hh'");
+  expect("gru_shape", 1, "gru.weight_hh has shape (72, 23), expected (72, 24)");
+  expect("message_end", 1, "message.2.weight has 20 outputs, expected 24 (hidden_dim");
+  expect("output_widths", 1, "output.0.weight has 30 outputs, expected 32 (message.0's outputs");
+  expect("depths", 1, "the message MLP has 3 layers and the output MLP 2");
+  expect("extra", 1, "state_dict key 'gru.extra' is not part of a NerveNet");
+  expect("nan", 1, "tensor input.bias holds NaN or infinity");
+  expect("twin", 1, "pick one with --prefix");
+  expect("twin_chosen", 0, "wrote");
+  // A saved module knows its own steps and graph.
+  expect("saved_steps", 1, "--propagation-steps 2 contradicts the saved module, which says 3");
+  expect("saved_graph", 1, "--graph morphology contradicts the saved module, which says star");
+  expect("verify_saved", 0, "verified: amorph and PyTorch agree");
+  expect("verify_saved", 0, "walker, flipped walker, humanoid, star, line, single limb");
+  expect("verify_bare_full", 0, "verified: amorph and PyTorch agree");
+
+  LoadResult twin = Policy::load_file(dir + "/twin.amorph");
+  ASSERT_TRUE(twin.ok()) << twin.message;
+  EXPECT_EQ(twin.policy->config().output_squash, OutputSquash::kIdentity);
+  EXPECT_EQ(twin.policy->metadata().role, "critic");
+  LoadResult saved = Policy::load_file(dir + "/saved.amorph");
+  ASSERT_TRUE(saved.ok()) << saved.message;
+  ASSERT_NE(saved.policy->config().as<NerveNetConfig>(), nullptr);
+  EXPECT_EQ(saved.policy->config().as<NerveNetConfig>()->graph, GraphKind::kStar);
+  EXPECT_FLOAT_EQ(saved.policy->config().output_scale, 0.5f);
+  LoadResult bare = Policy::load_file(dir + "/bare.amorph");
+  ASSERT_TRUE(bare.ok()) << bare.message;
+  ASSERT_NE(bare.policy->config().as<NerveNetConfig>(), nullptr);
+  EXPECT_EQ(bare.policy->config().as<NerveNetConfig>()->graph, GraphKind::kFull);
+  EXPECT_EQ(bare.policy->config().as<NerveNetConfig>()->propagation_steps, 1);
+  EXPECT_EQ(bare.policy->config().output_squash, OutputSquash::kIdentity);
+  // A failed conversion leaves nothing behind.
+  EXPECT_FALSE(std::ifstream(dir + "/x.amorph").good());
+  EXPECT_FALSE(std::ifstream(dir + "/x.amorph.tmp").good());
 }
 
 }  // namespace

@@ -76,6 +76,28 @@ TEST_P(Td3Resume, StopAnywhereSaveLoadContinueIsBitIdentical) {
 
 INSTANTIATE_TEST_SUITE_P(SafePoints, Td3Resume, ::testing::Values(0, 1, 7));
 
+TEST(Td3Checkpoint, SmpStopSaveLoadContinueIsBitIdentical) {
+  // SMP's networks, its twin critic in one network and its graphs (a flipped walker among
+  // them) through the same checkpoint as the transformer's.
+  const TrainConfig c = testing::tiny_smp_config({"walker_3_flipped", "hopper_3"}, 5);
+  const std::string dir = fresh_dir("smp_resume");
+  auto straight = make_trainer(c, 2);
+  auto stopped = make_trainer(c, 2);
+  ASSERT_TRUE(straight && stopped);
+  EXPECT_TRUE(straight->networks().twin_heads);
+  EXPECT_EQ(straight->config().actor.as<SmpConfig>()->max_children, 2);  // from the bodies
+  run_to(*straight, 200);
+  ASSERT_EQ(stopped->advance(), Trainer::Outcome::kRoundDone);
+  int asked = 0;
+  ASSERT_EQ(stopped->advance([&] { return asked++ == 3; }), Trainer::Outcome::kStopped);
+  auto resumed = save_and_load(*stopped, dir + "/ckpt", 2);
+  ASSERT_TRUE(resumed);
+  EXPECT_EQ(resumed->config().actor.as<SmpConfig>()->max_children, 2);
+  run_to(*resumed, 200);
+  expect_same_state(*straight, *resumed);
+  std::filesystem::remove_all(dir);
+}
+
 TEST(Td3Checkpoint, SaveBetweenRoundsAndContinue) {
   const std::string dir = fresh_dir("between");
   auto straight = make_trainer(two_envs());

@@ -37,6 +37,40 @@ TEST(Td3Config, EverySettableFieldRoundTripsThroughItsText) {
   for (const std::string& d : config_differences(a, b)) ADD_FAILURE() << d;
 }
 
+TEST(Td3Config, SmpSettingsRoundTripAndOnlyTheRunsArchitecturesAreAccepted) {
+  EXPECT_EQ(preset_config("paper", "smp")->td3.grad_clip, -1);  // the SMP scripts clip nothing
+  TrainConfig a = *preset_config("small", "smp");
+  EXPECT_STREQ(a.actor.architecture_name(), "smp");
+  ASSERT_EQ(set_field(a, "messages", "top_down"), "");
+  ASSERT_EQ(set_field(a, "graph", "star"), "");
+  ASSERT_EQ(set_field(a, "msg_dim", "12"), "");
+  ASSERT_EQ(set_field(a, "max_children", "5"), "");
+  ASSERT_EQ(set_field(a, "mlp_hidden2", "33"), "");
+  EXPECT_NE(set_field(a, "graph", "full"), "");  // SMP passes messages along trees
+  EXPECT_NE(set_field(a, "messages", "sideways"), "");
+  const std::string refused = set_field(a, "d_model", "32");
+  EXPECT_NE(refused.find("setting of the transformer architecture"), std::string::npos) << refused;
+  // Replayed as a checkpoint does: a transformer preset, then the stored fields in order.
+  TrainConfig b = paper_config();
+  b.preset = a.preset;
+  for (const ConfigField& f : config_fields(a)) {
+    if (f.settable) {
+      ASSERT_EQ(set_field(b, f.key, f.value), "") << f.key;
+    }
+  }
+  EXPECT_TRUE(config_differences(a, b).empty());
+  for (const std::string& d : config_differences(a, b)) ADD_FAILURE() << d;
+  // A transformer and an SMP configuration differ in their architecture's settings.
+  const auto diff = config_differences(paper_config(), *preset_config("paper", "smp"));
+  bool names_arch = false, names_d_model = false;
+  for (const std::string& d : diff) {
+    names_arch = names_arch || d.rfind("arch:", 0) == 0;
+    names_d_model = names_d_model || d.rfind("d_model:", 0) == 0;
+  }
+  EXPECT_TRUE(names_arch && names_d_model);
+  EXPECT_FALSE(preset_config("paper", "lstm").has_value());
+}
+
 TEST(Td3Config, DModelSetsTheEncoderScaleUnlessOverridden) {
   TrainConfig c = paper_config();
   ASSERT_EQ(set_field(c, "d_model", "64"), "");

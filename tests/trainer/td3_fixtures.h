@@ -33,6 +33,22 @@ inline TrainConfig tiny_config(std::vector<std::string> envs, uint64_t seed = 7)
   return c;
 }
 
+// The same at toy size for SMP (both-way messages, msg 4, up 8, bases 16-16; the reference's
+// twin critic in one network).
+inline TrainConfig tiny_smp_config(std::vector<std::string> envs, uint64_t seed = 7) {
+  TrainConfig c = tiny_config(std::move(envs), seed);
+  const std::string preset = c.preset;
+  TrainConfig smp = *preset_config("small", "smp");
+  c.actor.architecture = smp.actor.architecture;
+  SmpConfig& s = *c.actor.as<SmpConfig>();
+  s.msg_dim = 4;
+  s.up_hidden = 8;
+  s.mlp_hidden1 = 16;
+  s.mlp_hidden2 = 16;
+  c.preset = preset;
+  return c;
+}
+
 inline std::unique_ptr<Trainer> make_trainer(const TrainConfig& c, int threads = 1) {
   TrainerResult r = Trainer::create(c, threads);
   EXPECT_TRUE(r.ok()) << r.message;

@@ -34,6 +34,12 @@ NetworkConfig critic_config(const NetworkConfig& actor) {
   c.outputs_per_token = 1;
   c.output_squash = OutputSquash::kIdentity;
   c.output_scale = 1.0f;
+  // SMP's critic reads the action as the token's last feature and, as the reference's
+  // CriticGraphPolicy, holds both Q heads over one message passing.
+  if (SmpConfig* s = c.as<SmpConfig>()) {
+    s->action_features = 1;
+    c.outputs_per_token = 2;
+  }
   return c;
 }
 

@@ -31,24 +31,24 @@ void draw_smoothing_noise(float* noise, int n, double std, double clip, std::mt1
 Td3Networks::Td3Networks(const NetworkConfig& actor_config, uint64_t seed)
     : actor_model(make_train_model(actor_config)),
       critic_model(make_train_model(critic_config(actor_config))),
+      twin_heads(critic_model->config().outputs_per_token == 2),
       actor(actor_model->layout().param_floats),
       actor_target(actor_model->layout().param_floats),
-      critic(2 * critic_model->layout().param_floats),
-      critic_target(2 * critic_model->layout().param_floats),
+      critic(critic_networks() * critic_model->layout().param_floats),
+      critic_target(critic_networks() * critic_model->layout().param_floats),
       actor_adam(actor_model->layout().param_floats),
-      critic_adam(2 * critic_model->layout().param_floats) {
+      critic_adam(critic_networks() * critic_model->layout().param_floats) {
   if (actor_config.output_squash != OutputSquash::kTanh || actor_config.outputs_per_token != 1)
     throw std::invalid_argument("Td3Networks: the actor must output one tanh action per limb");
   std::mt19937_64 rng(seed);
   actor_model->init_reference(actor.data(), rng);
   const size_t pc = critic_model->layout().param_floats;
-  critic_model->init_reference(critic.data(), rng);
-  critic_model->init_reference(critic.data() + pc, rng);
+  for (int k = 0; k < critic_networks(); ++k) critic_model->init_reference(critic.data() + k * pc, rng);
   std::copy_n(actor.data(), actor.size(), actor_target.data());
   std::copy_n(critic.data(), critic.size(), critic_target.data());
   actor_params = actor_model->bind(actor.data());
   actor_target_params = actor_model->bind(actor_target.data());
-  for (int k = 0; k < 2; ++k) {
+  for (int k = 0; k < critic_networks(); ++k) {
     critic_params[k] = critic_model->bind(critic.data() + k * pc);
     critic_target_params[k] = critic_model->bind(critic_target.data() + k * pc);
   }
@@ -62,12 +62,16 @@ struct Td3Learner::ThreadState {
                   nets.critic_model->workspace(max_samples, max_limbs)},
         next_action(static_cast<size_t>(max_samples) * max_limbs),
         target(static_cast<size_t>(max_samples) * max_limbs),
-        dq(static_cast<size_t>(max_samples) * max_limbs),
-        daction(static_cast<size_t>(max_samples) * max_limbs) {}
+        dq(2 * static_cast<size_t>(max_samples) * max_limbs),
+        daction(static_cast<size_t>(max_samples) * max_limbs),
+        q_head(static_cast<size_t>(max_samples) * max_limbs),
+        dq_head(static_cast<size_t>(max_samples) * max_limbs) {}
 
   std::unique_ptr<ModelWorkspace> actor_ws;
   std::unique_ptr<ModelWorkspace> critic_ws[2];
-  AlignedBuffer<float> next_action, target, dq, daction;  // (Nt) each
+  // (Nt) each; dq (Nt x critic outputs) for the twin heads.
+  AlignedBuffer<float> next_action, target, dq, daction;
+  AlignedBuffer<float> q_head, dq_head;  // (Nt) one twin head's Q and its gradient
 };
 
 // One chunk of the batch: its gradient arrays (zero between iterations) and loss shares.
@@ -76,7 +80,7 @@ struct Td3Learner::ChunkState {
       : actor_grad(nets.actor.size()), critic_grad(nets.critic.size()) {
     actor_grads = nets.actor_model->bind(actor_grad.data());
     const size_t pc = nets.critic_model->layout().param_floats;
-    for (int k = 0; k < 2; ++k)
+    for (int k = 0; k < nets.critic_networks(); ++k)
       critic_grads[k] = nets.critic_model->bind(critic_grad.data() + k * pc);
   }
 
@@ -134,24 +138,43 @@ void Td3Learner::critic_chunk(ThreadState& ts, ChunkState& cs, const Td3Batch& b
   const float* next = ts.actor_ws->output();
   for (int i = 0; i < Nt; ++i)
     ts.next_action[i] = std::clamp(next[i] + b.noise[tok + i], -max_action, max_action);
-  for (int k = 0; k < 2; ++k)
+  const int nets = nets_.critic_networks();
+  for (int k = 0; k < nets; ++k)
     critic_forward(*ts.critic_ws[k], critic, *nets_.critic_target_params[k], b.next_state + st,
                    ts.next_action.data(), b.parents, Bt, L);
+  // Q_k of token i: network k's output, or output k of the one network with twin heads.
+  auto q_of = [&](int k, int i) {
+    return nets_.twin_heads ? ts.critic_ws[0]->output()[2 * i + k] : ts.critic_ws[k]->output()[i];
+  };
   const float discount = static_cast<float>(config_.discount);
   for (int i = 0; i < Nt; ++i) {
     const int s = begin + i / L;
-    const float q = std::min(ts.critic_ws[0]->output()[i], ts.critic_ws[1]->output()[i]);
+    const float q = std::min(q_of(0, i), q_of(1, i));
     ts.target[i] = b.reward[s] + b.not_done[s] * discount * q;
   }
-  // Both critics on (s, a), regressed on y.
+  // Both critics on (s, a), regressed on y: two networks, or one whose two outputs are Q1 and
+  // Q2 (their gradients interleaved as the outputs are).
   cs.critic_loss = 0;
-  for (int k = 0; k < 2; ++k) {
+  for (int k = 0; k < nets; ++k) {
     critic_forward(*ts.critic_ws[k], critic, *nets_.critic_params[k], b.state + st,
                    b.action + tok, b.parents, Bt, L);
     const float* q = ts.critic_ws[k]->output();
-    cs.critic_loss += mse_loss_forward(q, ts.target.data(), Nt, n_total);
-    zero(ts.dq.data(), Nt);
-    mse_loss_backward(ts.dq.data(), q, ts.target.data(), Nt, n_total);
+    const int heads = nets_.twin_heads ? 2 : 1;
+    for (int h = 0; h < heads; ++h) {
+      // One head's Q, contiguous (the output itself when the network has one).
+      const float* qh = q;
+      float* dqh = ts.dq.data();
+      if (heads > 1) {
+        for (int i = 0; i < Nt; ++i) ts.q_head[i] = q[i * heads + h];
+        qh = ts.q_head.data();
+        dqh = ts.dq_head.data();
+      }
+      cs.critic_loss += mse_loss_forward(qh, ts.target.data(), Nt, n_total);
+      zero(dqh, Nt);
+      mse_loss_backward(dqh, qh, ts.target.data(), Nt, n_total);
+      if (heads > 1)
+        for (int i = 0; i < Nt; ++i) ts.dq[static_cast<size_t>(i) * heads + h] = dqh[i];
+    }
     critic_backward(nullptr, cs.critic_grads[k].get(), *ts.critic_ws[k], ts.dq.data(), critic,
                     *nets_.critic_params[k]);
   }
@@ -167,9 +190,23 @@ void Td3Learner::actor_chunk(ThreadState& ts, ChunkState& cs, const Td3Batch& b,
   actor.forward(*ts.actor_ws, *nets_.actor_params, b.state + st, b.parents, Bt, L);
   critic_forward(*ts.critic_ws[0], critic, *nets_.critic_params[0], b.state + st,
                  ts.actor_ws->output(), b.parents, Bt, L);
-  cs.actor_loss = negative_mean_forward(ts.critic_ws[0]->output(), Nt, n_total);
-  zero(ts.dq.data(), Nt);
-  negative_mean_backward(ts.dq.data(), Nt, n_total);
+  // -mean Q1: with twin heads, Q1 is the first of each limb's two outputs (and Q2 gets no
+  // gradient).
+  const int heads = nets_.twin_heads ? 2 : 1;
+  const float* q1 = ts.critic_ws[0]->output();
+  if (heads > 1) {
+    for (int i = 0; i < Nt; ++i) ts.q_head[i] = q1[i * heads];
+    q1 = ts.q_head.data();
+  }
+  cs.actor_loss = negative_mean_forward(q1, Nt, n_total);
+  zero(ts.dq.data(), static_cast<size_t>(Nt) * heads);
+  if (heads > 1) {
+    zero(ts.dq_head.data(), Nt);
+    negative_mean_backward(ts.dq_head.data(), Nt, n_total);
+    for (int i = 0; i < Nt; ++i) ts.dq[static_cast<size_t>(i) * heads] = ts.dq_head[i];
+  } else {
+    negative_mean_backward(ts.dq.data(), Nt, n_total);
+  }
   // The critic is only differentiated for its action input: no critic parameter gradients
   // (PyTorch computes them and the next critic step zeroes them; the result is the same).
   zero(ts.daction.data(), Nt);

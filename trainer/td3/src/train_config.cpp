@@ -13,9 +13,21 @@ namespace amorph::trainer {
 
 namespace {
 
-// The actor's transformer settings (what this trainer builds).
+// The actor's settings of its architecture (the table's rows of an architecture are read and
+// set only while the actor is of it).
 TransformerConfig& tf(TrainConfig& c) { return c.actor.transformer(); }
 const TransformerConfig& tf(const TrainConfig& c) { return c.actor.transformer(); }
+SmpConfig& smp(TrainConfig& c) { return *c.actor.as<SmpConfig>(); }
+
+const char* messages_name(SmpMessages m) {
+  switch (m) {
+    case SmpMessages::kBothWays: return "both_ways";
+    case SmpMessages::kBottomUp: return "bottom_up";
+    case SmpMessages::kTopDown: return "top_down";
+    case SmpMessages::kNone: return "none";
+  }
+  return "?";
+}
 
 using Kind = ConfigField::Kind;
 
@@ -73,7 +85,16 @@ struct Descriptor {
   const char* help;
   std::function<std::string(const TrainConfig&)> get;
   std::function<std::string(TrainConfig&, const std::string&)> set;  // null: derived
+  const char* architecture = nullptr;  // a setting of this architecture only; null: of all
 };
+
+// The rows pushed inside `body` belong to architecture `arch`.
+template <typename Body>
+void for_architecture(std::vector<Descriptor>& t, const char* arch, Body body) {
+  const size_t first = t.size();
+  body();
+  for (size_t i = first; i < t.size(); ++i) t[i].architecture = arch;
+}
 
 template <typename T>
 Descriptor int_field(const char* key, const char* help, T TrainConfig::*member, int64_t lo,
@@ -153,6 +174,18 @@ const std::vector<Descriptor>& descriptors() {
                  nullptr});
     t.push_back({"token_layout", Kind::kString, "token contract (from the envs)",
                  [](const TrainConfig& c) { return c.actor.token_layout; }, nullptr});
+    t.push_back({"arch", Kind::kString,
+                 "network architecture: transformer (AMORPHEUS) or smp (shared modular policies)",
+                 [](const TrainConfig& c) { return std::string(c.actor.architecture_name()); },
+                 [](TrainConfig& c, const std::string& s) -> std::string {
+                   if (s == c.actor.architecture_name()) return "";
+                   std::optional<TrainConfig> preset = preset_config(c.preset, s);
+                   if (!preset)
+                     return "arch: '" + s + "' is not one of transformer, smp";
+                   c.actor.architecture = preset->actor.architecture;
+                   return "";
+                 }});
+    for_architecture(t, TransformerConfig::kName, [&] {
     t.push_back({"d_model", Kind::kInteger, "transformer width (sets encoder_scale = sqrt)",
                  [](const TrainConfig& c) { return std::to_string(tf(c).d_model); },
                  [](TrainConfig& c, const std::string& s) -> std::string {
@@ -188,6 +221,48 @@ const std::vector<Descriptor>& descriptors() {
                    tf(c).norm_placement = v ? NormPlacement::kPreNorm : NormPlacement::kPostNorm;
                    return "";
                  }});
+    });
+    for_architecture(t, SmpConfig::kName, [&] {
+      t.push_back({"messages", Kind::kString,
+                   "SMP's message passing: both_ways, bottom_up, top_down or none",
+                   [](const TrainConfig& c) {
+                     return std::string(messages_name(c.actor.as<SmpConfig>()->messages));
+                   },
+                   [](TrainConfig& c, const std::string& s) -> std::string {
+                     for (SmpMessages m : {SmpMessages::kBothWays, SmpMessages::kBottomUp,
+                                           SmpMessages::kTopDown, SmpMessages::kNone})
+                       if (s == messages_name(m)) {
+                         smp(c).messages = m;
+                         return "";
+                       }
+                     return "messages: '" + s + "' is not one of both_ways, bottom_up, top_down, none";
+                   }});
+      t.push_back({"graph", Kind::kString, "the graph SMP passes messages along: morphology, star, line",
+                   [](const TrainConfig& c) {
+                     return std::string(to_string(c.actor.as<SmpConfig>()->graph));
+                   },
+                   [](TrainConfig& c, const std::string& s) -> std::string {
+                     for (GraphKind g : {GraphKind::kMorphology, GraphKind::kStar, GraphKind::kLine})
+                       if (s == to_string(g)) {
+                         smp(c).graph = g;
+                         return "";
+                       }
+                     return "graph: '" + s + "' is not one of morphology, star, line";
+                   }});
+      t.push_back(nested_int<int>("msg_dim", "SMP message size",
+                                  [](TrainConfig& c) -> int& { return smp(c).msg_dim; }, 1, 1024));
+      t.push_back(nested_int<int>(
+          "max_children", "message slots per limb; 0: the most children in the training bodies",
+          [](TrainConfig& c) -> int& { return smp(c).max_children; }, 0, 256));
+      t.push_back(nested_int<int>("up_hidden", "width of SMP's bottom-up module",
+                                  [](TrainConfig& c) -> int& { return smp(c).up_hidden; }, 1, 4096));
+      t.push_back(nested_int<int>("mlp_hidden1", "SMP's MLP bases, first hidden layer",
+                                  [](TrainConfig& c) -> int& { return smp(c).mlp_hidden1; }, 1,
+                                  4096));
+      t.push_back(nested_int<int>("mlp_hidden2", "SMP's MLP bases, second hidden layer",
+                                  [](TrainConfig& c) -> int& { return smp(c).mlp_hidden2; }, 1,
+                                  4096));
+    });
     t.push_back(nested_real("max_action", "action bound (tanh times this)",
                             [](TrainConfig& c) -> float& { return c.actor.output_scale; }, 1e-6,
                             1e6));
@@ -291,9 +366,35 @@ TrainConfig small_config() {
   return c;
 }
 
-std::optional<TrainConfig> preset_config(const std::string& name) {
-  if (name == "paper") return paper_config();
-  if (name == "small") return small_config();
+TrainConfig smp_paper_config() {
+  TrainConfig c = paper_config();
+  SmpConfig& s = c.actor.architecture.emplace<SmpConfig>();  // msg 32, 400-300, up 64
+  s.messages = SmpMessages::kBothWays;
+  s.max_children = 0;       // the training bodies' (the reference's findMaxChildren)
+  c.td3.grad_clip = -1;     // the SMP scripts clip nothing (grad_clipping_value -1)
+  return c;
+}
+
+TrainConfig smp_small_config() {
+  TrainConfig c = smp_paper_config();
+  c.preset = "small";
+  SmpConfig& s = smp(c);
+  s.msg_dim = 16;
+  s.up_hidden = 32;
+  s.mlp_hidden1 = 96;
+  s.mlp_hidden2 = 96;
+  c.td3.lr = 3e-4;
+  // Clipped as AMORPHEUS clips: on cheetah_3_back (3000 steps) 6 of seeds 1-7 learned with it,
+  // 2 of 5 without (docs/training.md).
+  c.td3.grad_clip = 0.1;
+  return c;
+}
+
+std::optional<TrainConfig> preset_config(const std::string& name, const std::string& arch) {
+  const bool paper = name == "paper", small = name == "small";
+  if (!paper && !small) return std::nullopt;
+  if (arch == TransformerConfig::kName) return paper ? paper_config() : small_config();
+  if (arch == SmpConfig::kName) return paper ? smp_paper_config() : smp_small_config();
   return std::nullopt;
 }
 
@@ -321,9 +422,10 @@ int64_t replay_capacity(const TrainConfig& c, int num_envs) {
 
 std::string validate(const TrainConfig& c) {
   if (c.envs.empty()) return "no training envs";
-  if (tf(c).heads < 1 || tf(c).d_model % tf(c).heads != 0)
-    return "heads = " + std::to_string(tf(c).heads) + " does not divide d_model = " +
-           std::to_string(tf(c).d_model);
+  if (const TransformerConfig* t = c.actor.as<TransformerConfig>())
+    if (t->heads < 1 || t->d_model % t->heads != 0)
+      return "heads = " + std::to_string(t->heads) + " does not divide d_model = " +
+             std::to_string(t->d_model);
   if (c.batch_size < 1) return "batch_size must be >= 1";
   if (c.td3.policy_freq < 1) return "policy_freq must be >= 1";
   if (c.max_episode_steps < 1) return "max_episode_steps must be >= 1";
@@ -334,7 +436,19 @@ std::string validate(const TrainConfig& c) {
 std::vector<ConfigField> config_fields(const TrainConfig& config) {
   std::vector<ConfigField> out;
   for (const Descriptor& d : descriptors())
-    out.push_back(ConfigField{d.key, d.kind, d.get(config), d.help, d.set != nullptr});
+    if (!d.architecture || std::string(d.architecture) == config.actor.architecture_name())
+      out.push_back(ConfigField{d.key, d.kind, d.get(config), d.help, d.set != nullptr});
+  return out;
+}
+
+std::vector<ConfigField> all_config_fields() {
+  std::vector<ConfigField> out;
+  for (const std::string& arch : {std::string(TransformerConfig::kName), std::string(SmpConfig::kName)})
+    for (const ConfigField& f : config_fields(*preset_config("paper", arch))) {
+      bool seen = false;
+      for (const ConfigField& g : out) seen = seen || g.key == f.key;
+      if (!seen) out.push_back(f);
+    }
   return out;
 }
 
@@ -342,6 +456,9 @@ std::string set_field(TrainConfig& config, const std::string& key, const std::st
   for (const Descriptor& d : descriptors()) {
     if (key != d.key) continue;
     if (!d.set) return key + " is derived, not set (it comes from the envs)";
+    if (d.architecture && std::string(d.architecture) != config.actor.architecture_name())
+      return key + " is a setting of the " + d.architecture + " architecture; this run's is " +
+             config.actor.architecture_name();
     return d.set(config, value);
   }
   return "unknown configuration field '" + key + "'";
@@ -350,9 +467,21 @@ std::string set_field(TrainConfig& config, const std::string& key, const std::st
 std::vector<std::string> config_differences(const TrainConfig& a, const TrainConfig& b) {
   std::vector<std::string> out;
   const std::vector<ConfigField> fa = config_fields(a), fb = config_fields(b);
-  for (size_t i = 0; i < fa.size(); ++i)
-    if (fa[i].value != fb[i].value)
-      out.push_back(fa[i].key + ": " + fa[i].value + " vs " + fb[i].value);
+  auto find = [](const std::vector<ConfigField>& fields, const std::string& key) {
+    for (const ConfigField& f : fields)
+      if (f.key == key) return &f;
+    return static_cast<const ConfigField*>(nullptr);
+  };
+  for (const ConfigField& f : fa) {
+    const ConfigField* g = find(fb, f.key);
+    if (!g) out.push_back(f.key + ": " + f.value + " vs (not a setting of " +
+                          b.actor.architecture_name() + ")");
+    else if (g->value != f.value) out.push_back(f.key + ": " + f.value + " vs " + g->value);
+  }
+  for (const ConfigField& g : fb)
+    if (!find(fa, g.key))
+      out.push_back(g.key + ": (not a setting of " + std::string(a.actor.architecture_name()) +
+                    ") vs " + g.value);
   return out;
 }
 

@@ -52,7 +52,8 @@ std::vector<std::string> text_differences(const std::string& stored, const Train
   std::set<std::string> seen;
   // A field added after the checkpoint was written comes with a default that keeps the old
   // behaviour: absent matches that default.
-  const std::vector<ConfigField> defaults = config_fields(paper_config());
+  const std::vector<ConfigField> defaults =
+      config_fields(*preset_config("paper", now.actor.architecture_name()));
   for (const ConfigField& f : config_fields(now)) {
     seen.insert(f.key);
     auto it = std::find_if(theirs.begin(), theirs.end(),
@@ -165,6 +166,17 @@ TrainError Trainer::init(const TrainConfig& config, int threads, std::string* er
   features_ = envs_[0]->features_per_limb();
   config_.actor.features_per_token = features_;
   config_.actor.token_layout = envs_[0]->token_layout();
+  if (SmpConfig* s = config_.actor.as<SmpConfig>(); s && s->max_children == 0) {
+    // The reference's findMaxChildren: the most children any limb has in a training body, on
+    // the graph the messages follow (at least one slot).
+    s->max_children = 1;
+    for (const auto& env : envs_) {
+      std::vector<int> counts(env->parents().size());
+      s->max_children = std::max(s->max_children,
+                                 most_children(s->graph, env->parents().data(), env->limbs(),
+                                               counts.data()));
+    }
+  }
   if (std::string why = validate(config_); !why.empty()) {
     *error = why;
     return TrainError::kBadConfig;

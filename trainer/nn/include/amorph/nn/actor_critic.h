@@ -24,7 +24,9 @@ namespace amorph::nn {
 NetworkConfig paper_actor_config(int state_features = 19, float max_action = 1.0f);
 
 // The critic matching an actor: the same network on S + 1 features (token and that limb's
-// action), no squash, output scale 1. Its token layout is the actor's plus "+action".
+// action), no squash, output scale 1. Its token layout is the actor's plus "+action". One
+// output per limb (twin critics: two such networks), except SMP's: two, Q1 and Q2, as the
+// reference's critic module has both heads.
 NetworkConfig critic_config(const NetworkConfig& actor);
 
 // Q = critic(concat(state, action)) into ws.output (N x 1).

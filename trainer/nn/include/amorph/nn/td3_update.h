@@ -91,20 +91,27 @@ struct Td3Report {
   double actor_grad_norm = 0;
 };
 
-// The four networks and two optimisers: everything a checkpoint holds. The networks are of the
-// actor configuration's architecture (model.h); the critic is critic_config(actor).
+// The networks and two optimisers: everything a checkpoint holds. The networks are of the
+// actor configuration's architecture (model.h); the critic is critic_config(actor). The twin
+// critics are either two networks of one output (the transformer: the reference's critic1 and
+// critic2) or one network of two outputs, Q1 and Q2 per limb, sharing everything but their heads
+// (SMP: the reference's CriticGraphPolicy with baseQ1 and baseQ2).
 struct Td3Networks {
   Td3Networks(const NetworkConfig& actor_config, uint64_t seed);
 
+  // 2 separate critic networks, or 1 holding both Q heads.
+  int critic_networks() const { return twin_heads ? 1 : 2; }
+
   std::unique_ptr<Model> actor_model;
-  std::unique_ptr<Model> critic_model;    // one critic; the twin critic arrays hold two
+  std::unique_ptr<Model> critic_model;    // one critic network
+  bool twin_heads = false;                // critic_model outputs Q1 and Q2
   AlignedBuffer<float> actor;             // (actor_model->layout().param_floats)
   AlignedBuffer<float> actor_target;      // (actor_model->layout().param_floats)
-  AlignedBuffer<float> critic;            // (2 x critic param_floats): Q1 then Q2
-  AlignedBuffer<float> critic_target;     // (2 x critic param_floats)
+  AlignedBuffer<float> critic;            // (critic_networks() x critic param_floats)
+  AlignedBuffer<float> critic_target;     // (critic_networks() x critic param_floats)
   AdamState actor_adam;
   AdamState critic_adam;
-  // Views of the arrays above.
+  // Views of the arrays above (critic_params[1] null with twin heads).
   std::unique_ptr<ModelParams> actor_params, actor_target_params;
   std::unique_ptr<ModelParams> critic_params[2], critic_target_params[2];
 };

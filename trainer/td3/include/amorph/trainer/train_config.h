@@ -60,7 +60,12 @@ TrainConfig paper_config();
 // 2 heads, ff 128, lr 3e-4 (docs/training.md gives the measurements behind the choice).
 TrainConfig small_config();
 // "paper" or "small"; nullopt otherwise.
-std::optional<TrainConfig> preset_config(const std::string& name);
+// A preset ("paper", "small") of an architecture ("transformer", "smp"); nullopt for unknown
+// names. SMP's paper preset is the reference's SMP scripts' (msg 32, MLP bases 400-300, both-way
+// messages, lr 1e-4, no gradient clipping); its small one is narrower (msg 16, 96-96, lr 3e-4,
+// clip 0.1).
+std::optional<TrainConfig> preset_config(const std::string& name,
+                                         const std::string& arch = "transformer");
 std::vector<std::string> preset_names();
 
 // A list of env names as the command line gives it: ';'-separated when the text holds a ';'
@@ -88,8 +93,12 @@ struct ConfigField {
   bool settable = true;  // false: derived (e.g. features_per_token, from the envs)
 };
 
-// Every field, in a stable order (the network, TD3, collection, env options, seed).
+// Every field of the configuration's architecture, in a stable order (the network, TD3,
+// collection, env options, seed).
 std::vector<ConfigField> config_fields(const TrainConfig& config);
+// Every field of every architecture once, with the paper preset's values (for --help and the
+// command line's options).
+std::vector<ConfigField> all_config_fields();
 
 // Sets one field from text. Setting d_model also sets encoder_scale to sqrt(d_model), so set
 // encoder_scale after d_model to override it. Returns "" or what is wrong.
