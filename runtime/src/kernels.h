@@ -60,6 +60,10 @@ struct KernelSet {
   // softmax weights (n x n, row = attending token) are written, head after head.
   void (*attention)(const float* qkv, int ldqkv, int n, int D, int heads, float* probs,
                     float* ctx, int ldctx, float* attention) noexcept AMORPH_NONBLOCKING;
+  // x[0..n) = tanh(x) and = 1 / (1 + e^-x), in place (the graph policies' activations). The
+  // SIMD sets are within 1e-7 (tanh, absolute) and a few ulp (sigmoid) of the reference's libm.
+  void (*tanh)(float* x, int n) noexcept AMORPH_NONBLOCKING;
+  void (*sigmoid)(float* x, int n) noexcept AMORPH_NONBLOCKING;
 };
 
 const KernelSet& reference_kernels();

@@ -39,6 +39,7 @@ struct Avx2 {
   static V add(V a, V b) noexcept AMORPH_NONBLOCKING { return _mm256_add_ps(a, b); }
   static V sub(V a, V b) noexcept AMORPH_NONBLOCKING { return _mm256_sub_ps(a, b); }
   static V mul(V a, V b) noexcept AMORPH_NONBLOCKING { return _mm256_mul_ps(a, b); }
+  static V div(V a, V b) noexcept AMORPH_NONBLOCKING { return _mm256_div_ps(a, b); }
   static V max(V a, V b) noexcept AMORPH_NONBLOCKING { return _mm256_max_ps(a, b); }
   static float reduce_add(V v) noexcept AMORPH_NONBLOCKING {
     __m128 s = _mm_add_ps(_mm256_castps256_ps128(v), _mm256_extractf128_ps(v, 1));

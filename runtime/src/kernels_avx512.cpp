@@ -46,6 +46,7 @@ struct Avx512 {
   static V add(V a, V b) noexcept AMORPH_NONBLOCKING { return _mm512_add_ps(a, b); }
   static V sub(V a, V b) noexcept AMORPH_NONBLOCKING { return _mm512_sub_ps(a, b); }
   static V mul(V a, V b) noexcept AMORPH_NONBLOCKING { return _mm512_mul_ps(a, b); }
+  static V div(V a, V b) noexcept AMORPH_NONBLOCKING { return _mm512_div_ps(a, b); }
   static V max(V a, V b) noexcept AMORPH_NONBLOCKING { return _mm512_max_ps(a, b); }
   static float reduce_add(V v) noexcept AMORPH_NONBLOCKING { return _mm512_reduce_add_ps(v); }
   static V round(V v) noexcept AMORPH_NONBLOCKING {

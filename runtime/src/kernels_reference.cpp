@@ -89,11 +89,20 @@ void reference_attention(const float* qkv, int ldqkv, int n, int D, int heads, f
   }
 }
 
+void reference_tanh(float* x, int n) noexcept AMORPH_NONBLOCKING {
+  for (int i = 0; i < n; ++i) x[i] = std::tanh(x[i]);
+}
+
+void reference_sigmoid(float* x, int n) noexcept AMORPH_NONBLOCKING {
+  for (int i = 0; i < n; ++i) x[i] = 1.0f / (1.0f + std::exp(-x[i]));
+}
+
 }  // namespace
 
 const KernelSet& reference_kernels() {
-  static const KernelSet set{"reference",          reference_packed_floats, reference_pack,
-                             reference_linear,     reference_layer_norm,    reference_attention};
+  static const KernelSet set{"reference",        reference_packed_floats, reference_pack,
+                             reference_linear,   reference_layer_norm,    reference_attention,
+                             reference_tanh,     reference_sigmoid};
   return set;
 }
 

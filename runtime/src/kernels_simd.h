@@ -4,7 +4,7 @@
 // An Isa is a struct of static functions over one vector type V of kLanes floats: zero, set1,
 // load (64-byte aligned), loadu, loadu_part (the first n lanes, the rest zero), storeu,
 // storeu_part (the first n lanes only), keep_first (zero lanes n and up), fmadd (a·b + c), add,
-// sub, mul, max, reduce_add, round (to nearest), ldexp (p · 2^n for integer-valued n
+// sub, mul, div, max, reduce_add, round (to nearest), ldexp (p · 2^n for integer-valued n
 // in -126..127); and the tile shape: kPanelVectors (vectors per panel row) and kMaxRows
 // (rows per register tile).
 //
@@ -207,6 +207,37 @@ typename Isa::V exp(typename Isa::V x) noexcept AMORPH_NONBLOCKING {
   return Isa::ldexp(p, n);
 }
 
+// x[0..n) = f(x[0..n)) in place, a vector at a time (the tail under a mask).
+template <class Isa, class F>
+void map_in_place(float* x, int n, F f) noexcept AMORPH_NONBLOCKING {
+  constexpr int L = Isa::kLanes;
+  int j = 0;
+  for (; j + L <= n; j += L) Isa::storeu(x + j, f(Isa::loadu(x + j)));
+  if (j < n) Isa::storeu_part(x + j, f(Isa::loadu_part(x + j, n - j)), n - j);
+}
+
+// tanh x = (1 - e) / (1 + e), e = e^(-2x): within 1e-7 of std::tanh (absolute; near 0 the
+// difference 1 - e costs relative accuracy), exactly +-1 beyond |x| = 9.
+template <class Isa>
+void tanh_in_place(float* x, int n) noexcept AMORPH_NONBLOCKING {
+  using V = typename Isa::V;
+  map_in_place<Isa>(x, n, [](V v) noexcept AMORPH_NONBLOCKING {
+    const V one = Isa::set1(1.0f);
+    const V e = exp<Isa>(Isa::mul(v, Isa::set1(-2.0f)));
+    return Isa::div(Isa::sub(one, e), Isa::add(one, e));
+  });
+}
+
+// 1 / (1 + e^-x), within 2 ulp-ish of the scalar formula.
+template <class Isa>
+void sigmoid_in_place(float* x, int n) noexcept AMORPH_NONBLOCKING {
+  using V = typename Isa::V;
+  map_in_place<Isa>(x, n, [](V v) noexcept AMORPH_NONBLOCKING {
+    const V one = Isa::set1(1.0f);
+    return Isa::div(one, Isa::add(one, exp<Isa>(Isa::sub(Isa::zero(), v))));
+  });
+}
+
 // Σ_c a[c] b[c] over c < n.
 template <class Isa>
 float dot(const float* a, const float* b, int n) noexcept AMORPH_NONBLOCKING {
@@ -295,8 +326,8 @@ void pack(const float* weight, int in, int out, float* packed) {
 
 template <class Isa>
 constexpr KernelSet kernel_set(const char* name) {
-  return KernelSet{name,           packed_floats<Isa>,   pack<Isa>,
-                   linear<Isa>,    layer_norm<Isa>,      attention<Isa>};
+  return KernelSet{name,           packed_floats<Isa>, pack<Isa>,           linear<Isa>,
+                   layer_norm<Isa>, attention<Isa>,    tanh_in_place<Isa>, sigmoid_in_place<Isa>};
 }
 
 }  // namespace

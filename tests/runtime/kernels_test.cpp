@@ -292,6 +292,31 @@ std::shared_ptr<const Policy> load(const std::vector<uint8_t>& bytes, KernelChoi
   return r.policy;
 }
 
+TEST_P(KernelSetTest, TanhAndSigmoidMatchTheMathLibrary) {
+  // Every length up to a few vectors (the masked tails), and values from 0 to far saturation.
+  std::mt19937 rng(7);
+  std::normal_distribution<float> g(0.0f, 3.0f);
+  for (int n = 1; n <= 70; ++n) {
+    std::vector<float> x(static_cast<size_t>(n));
+    for (float& v : x) v = g(rng);
+    if (n > 4) {
+      x[0] = 0.0f;
+      x[1] = 1e-6f;
+      x[2] = -95.0f;
+      x[3] = 60.0f;
+    }
+    std::vector<float> t = x, s = x;
+    set_->tanh(t.data(), n);
+    set_->sigmoid(s.data(), n);
+    for (int i = 0; i < n; ++i) {
+      EXPECT_NEAR(t[i], std::tanh(static_cast<double>(x[i])), 2e-7) << "tanh(" << x[i] << ")";
+      const double sig = 1.0 / (1.0 + std::exp(-static_cast<double>(x[i])));
+      EXPECT_NEAR(s[i], sig, 2e-7 * std::max(1.0, sig)) << "sigmoid(" << x[i] << ")";
+      EXPECT_TRUE(t[i] >= -1.0f && t[i] <= 1.0f && s[i] >= 0.0f && s[i] <= 1.0f);
+    }
+  }
+}
+
 TEST_P(KernelSetTest, NetworkMatchesReferenceSetForEveryLimbCountAndMixedBatch) {
   for (const NetCase& nc : net_cases()) {
     SCOPED_TRACE(nc.name);

@@ -136,8 +136,6 @@ namespace {
 
 constexpr size_t round_up16(size_t n) { return (n + 15) / 16 * 16; }  // keep blocks 64-byte aligned
 
-float sigmoid(float x) noexcept { return 1.0f / (1.0f + std::exp(-x)); }
-
 // The float blocks of a call, in arena order, and the int blocks.
 enum FloatBlock { kState, kMessage, kMean, kGateIn, kGateHidden, kWideA, kWideB, kRobotSum, kFloatBlocks };
 enum IntBlock { kParentToken, kNeighbours, kRobotOf, kIntBlocks };
@@ -207,7 +205,7 @@ class NerveNetNetwork final : public Network {
       float* dst = last ? y : (k % 2 == 0 ? a : b);
       const int ld_dst = last ? ldy : layers[k].out;
       kernels_.linear(layers[k], in, ld, m, dst, ld_dst, Epilogue::kStore);
-      if (!last || tanh_last) tanh_rows(dst, ld_dst, m, layers[k].out);
+      if (!last || tanh_last) tanh_rows(kernels_, dst, ld_dst, m, layers[k].out);
       in = dst;
       ld = ld_dst;
     }
@@ -270,7 +268,7 @@ ActStatus NerveNetNetwork::run(const Batch& b, const Workspace& ws, float* out,
 
   const KernelSet& k = kernels_;
   k.linear(input_, b.tokens, F, T, h, H, Epilogue::kStore);
-  tanh_rows(h, H, T, H);
+  tanh_rows(kernels_, h, H, T, H);
   for (int step = 0; step < n_.propagation_steps; ++step) {
     mlp(message_, h, H, T, f[kWideA], f[kWideB], msg, H, /*tanh_last=*/true);
     // Each limb's mean of its neighbours' messages.
@@ -311,14 +309,17 @@ ActStatus NerveNetNetwork::run(const Batch& b, const Workspace& ws, float* out,
     k.linear(gru_ih_, mean, H, T, gi, 3 * H, Epilogue::kStore);
     k.linear(gru_hh_, h, H, T, gh, 3 * H, Epilogue::kStore);
     for (int t = 0; t < T; ++t) {
-      const float* i_gates = gi + static_cast<size_t>(t) * 3 * H;
+      // In gi's row: r and z (the sigmoids of both products' sums), then the candidate n.
+      float* gates = gi + static_cast<size_t>(t) * 3 * H;
       const float* h_gates = gh + static_cast<size_t>(t) * 3 * H;
+      for (int j = 0; j < 2 * H; ++j) gates[j] += h_gates[j];
+      k.sigmoid(gates, 2 * H);
+      for (int j = 0; j < H; ++j) gates[2 * H + j] += gates[j] * h_gates[2 * H + j];
+      k.tanh(gates + 2 * H, H);
       float* state = h + static_cast<size_t>(t) * H;
       for (int j = 0; j < H; ++j) {
-        const float r = sigmoid(i_gates[j] + h_gates[j]);
-        const float z = sigmoid(i_gates[H + j] + h_gates[H + j]);
-        const float candidate = std::tanh(i_gates[2 * H + j] + r * h_gates[2 * H + j]);
-        state[j] = (1.0f - z) * candidate + z * state[j];
+        const float z = gates[H + j];
+        state[j] = (1.0f - z) * gates[2 * H + j] + z * state[j];
       }
     }
   }

@@ -8,17 +8,20 @@
 #include <cstring>
 
 #include "amorph/realtime.h"
+#include "../kernels.h"
 
 namespace amorph::detail {
 
 inline constexpr float kNormalizeEps = 1e-12f;  // F.normalize's default
 
-// x = tanh(x) for `rows` rows of `width` floats, stride ld.
-inline void tanh_rows(float* x, int ld, int rows, int width) noexcept AMORPH_NONBLOCKING {
-  for (int r = 0; r < rows; ++r) {
-    float* row = x + static_cast<size_t>(r) * ld;
-    for (int i = 0; i < width; ++i) row[i] = std::tanh(row[i]);
+// x = tanh(x) for `rows` rows of `width` floats, stride ld, with the kernel set's tanh.
+inline void tanh_rows(const KernelSet& k, float* x, int ld, int rows, int width) noexcept
+    AMORPH_NONBLOCKING {
+  if (ld == width) {
+    k.tanh(x, rows * width);
+    return;
   }
+  for (int r = 0; r < rows; ++r) k.tanh(x + static_cast<size_t>(r) * ld, width);
 }
 
 // F.normalize(x, dim=-1): x / max(|x|, 1e-12), row by row.

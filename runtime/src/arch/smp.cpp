@@ -330,9 +330,9 @@ ActStatus SmpNetwork::run(const Batch& b, const Workspace& ws, float* out,
       float* in = up_in + static_cast<size_t>(begin) * UI;
       float* h = hidden + static_cast<size_t>(begin) * d.U;
       float* m = msg_up + static_cast<size_t>(begin) * d.M;
-      tanh_rows(in, UI, rows, UI);
+      tanh_rows(k, in, UI, rows, UI);
       k.linear(fc2_, in, UI, rows, h, d.U, Epilogue::kStore);
-      tanh_rows(h, d.U, rows, d.U);
+      tanh_rows(k, h, d.U, rows, d.U);
       k.linear(fc3_, h, d.U, rows, m, d.M, Epilogue::kStore);
       normalize_rows(m, d.M, rows, d.M);
       for (int row = begin; row < begin + rows; ++row) {
@@ -370,7 +370,7 @@ ActStatus SmpNetwork::run(const Batch& b, const Workspace& ws, float* out,
     for (int level = 0; level <= max_depth; ++level) {
       const int begin = level_begin[level], rows = level_begin[level + 1] - begin;
       float* in = down_in + static_cast<size_t>(begin) * DI;
-      tanh_rows(in, DI, rows, DI);
+      tanh_rows(k, in, DI, rows, DI);
       if (level == max_depth) break;  // the deepest limbs' messages would reach no one
       float* m = msg_down + static_cast<size_t>(begin) * MC;
       mlp(msg_base_, in, DI, rows, f[kH1], f[kH2], m, MC);
@@ -394,7 +394,7 @@ ActStatus SmpNetwork::run(const Batch& b, const Workspace& ws, float* out,
   if (s_.messages == SmpMessages::kBottomUp || (s_.passes_down() && critic)) {
     heads_in = head_in;
     heads_ld = HI;
-    if (s_.messages == SmpMessages::kBottomUp && !critic) tanh_rows(head_in, HI, T, HI);
+    if (s_.messages == SmpMessages::kBottomUp && !critic) tanh_rows(k, head_in, HI, T, HI);
   } else if (s_.passes_down()) {
     heads_in = f[kDownIn];  // the actor's heads read z = tanh([own | slice]), as msg_base does
     heads_ld = d.down_in();
