@@ -97,7 +97,8 @@ int run_train(int argc, char** argv) {
   ArgParser args(
       "amorph train",
       "Train one policy on many morphologies at once with TD3: the AMORPHEUS transformer, or\n"
-      "SMP (shared modular policies, --arch smp; its twin critic shares its messages):\n"
+      "SMP (shared modular policies, --arch smp; its twin critic shares its messages), or\n"
+      "NerveNet (--arch nervenet):\n"
       "one replay buffer per morphology, lockstep collection rounds, sequential\n"
       "per-morphology updates. Writes DIR/checkpoint.ckpt, DIR/policy.amorph (the actor for\n"
       "the runtime), DIR/metrics.csv, DIR/learning_curve.svg and DIR/config.json.",
@@ -177,8 +178,9 @@ int run_train(int argc, char** argv) {
     const std::string arch = args.has("--arch") ? args.str("--arch")
                              : resume           ? stored.actor.architecture_name()
                                                 : TransformerConfig::kName;
-    if (arch != TransformerConfig::kName && arch != SmpConfig::kName)
-      return args.usage_error("--arch '" + arch + "' is not one of transformer, smp");
+    if (arch != TransformerConfig::kName && arch != SmpConfig::kName &&
+        arch != NerveNetConfig::kName)
+      return args.usage_error("--arch '" + arch + "' is not one of transformer, smp, nervenet");
     std::optional<trainer::TrainConfig> preset =
         trainer::preset_config(args.str("--config"), arch);
     if (!preset)

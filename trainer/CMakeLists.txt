@@ -12,9 +12,11 @@ set(AMORPH_TRAINER_MARCH "native" CACHE STRING
 
 add_library(amorph_nn STATIC
   nn/src/actor_critic.cpp
+  nn/src/arch/nervenet_model.cpp
   nn/src/arch/smp_model.cpp
   nn/src/arch/transformer_model.cpp
   nn/src/model.cpp
+  nn/src/nervenet.cpp
   nn/src/ops.cpp
   nn/src/smp.cpp
   nn/src/optim.cpp

@@ -3,6 +3,7 @@
 amorph_test(trainer_ops_test LABEL trainer SOURCES ops_test.cpp LIBS amorph_nn)
 amorph_test(trainer_transformer_test LABEL trainer SOURCES transformer_test.cpp LIBS amorph_nn)
 amorph_test(trainer_smp_model_test LABEL trainer SOURCES smp_model_test.cpp LIBS amorph_nn)
+amorph_test(trainer_nervenet_model_test LABEL trainer SOURCES nervenet_model_test.cpp LIBS amorph_nn)
 amorph_test(trainer_export_test LABEL trainer SOURCES export_test.cpp LIBS amorph_nn)
 # Runs tests/trainer/torch_reference.py with /usr/bin/python3 (python3-torch).
 amorph_test(trainer_torch_parity_test LABEL trainer SOURCES torch_parity_test.cpp LIBS amorph_nn)

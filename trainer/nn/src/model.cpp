@@ -118,7 +118,7 @@ std::unique_ptr<Model> make_train_model(const NetworkConfig& config) {
     }
     std::unique_ptr<Model> operator()(const SmpConfig&) const { return make_smp_model(config); }
     std::unique_ptr<Model> operator()(const NerveNetConfig&) const {
-      throw std::invalid_argument("architecture nervenet: the trainer does not train it yet");
+      return make_nervenet_model(config);
     }
   };
   return std::visit(Visitor{config}, config.architecture);

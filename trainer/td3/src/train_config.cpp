@@ -18,6 +18,14 @@ namespace {
 TransformerConfig& tf(TrainConfig& c) { return c.actor.transformer(); }
 const TransformerConfig& tf(const TrainConfig& c) { return c.actor.transformer(); }
 SmpConfig& smp(TrainConfig& c) { return *c.actor.as<SmpConfig>(); }
+NerveNetConfig& nervenet(TrainConfig& c) { return *c.actor.as<NerveNetConfig>(); }
+
+// "64,64" <-> {64, 64} (an empty text: no hidden layers).
+std::string widths_text(const std::vector<int>& widths) {
+  std::string s;
+  for (size_t i = 0; i < widths.size(); ++i) s += (i ? "," : "") + std::to_string(widths[i]);
+  return s;
+}
 
 const char* messages_name(SmpMessages m) {
   switch (m) {
@@ -175,13 +183,14 @@ const std::vector<Descriptor>& descriptors() {
     t.push_back({"token_layout", Kind::kString, "token contract (from the envs)",
                  [](const TrainConfig& c) { return c.actor.token_layout; }, nullptr});
     t.push_back({"arch", Kind::kString,
-                 "network architecture: transformer (AMORPHEUS) or smp (shared modular policies)",
+                 "network architecture: transformer (AMORPHEUS), smp (shared modular policies) or "
+                 "nervenet",
                  [](const TrainConfig& c) { return std::string(c.actor.architecture_name()); },
                  [](TrainConfig& c, const std::string& s) -> std::string {
                    if (s == c.actor.architecture_name()) return "";
                    std::optional<TrainConfig> preset = preset_config(c.preset, s);
                    if (!preset)
-                     return "arch: '" + s + "' is not one of transformer, smp";
+                     return "arch: '" + s + "' is not one of transformer, smp, nervenet";
                    c.actor.architecture = preset->actor.architecture;
                    return "";
                  }});
@@ -237,7 +246,8 @@ const std::vector<Descriptor>& descriptors() {
                        }
                      return "messages: '" + s + "' is not one of both_ways, bottom_up, top_down, none";
                    }});
-      t.push_back({"graph", Kind::kString, "the graph SMP passes messages along: morphology, star, line",
+      t.push_back({"graph", Kind::kString,
+                   "the graph the messages follow: morphology, star, line (full: NerveNet only)",
                    [](const TrainConfig& c) {
                      return std::string(to_string(c.actor.as<SmpConfig>()->graph));
                    },
@@ -262,6 +272,49 @@ const std::vector<Descriptor>& descriptors() {
       t.push_back(nested_int<int>("mlp_hidden2", "SMP's MLP bases, second hidden layer",
                                   [](TrainConfig& c) -> int& { return smp(c).mlp_hidden2; }, 1,
                                   4096));
+    });
+    for_architecture(t, NerveNetConfig::kName, [&] {
+      t.push_back({"graph", Kind::kString,
+                   "the graph the messages follow: morphology, star, line (full: NerveNet only)",
+                   [](const TrainConfig& c) {
+                     return std::string(to_string(c.actor.as<NerveNetConfig>()->graph));
+                   },
+                   [](TrainConfig& c, const std::string& s) -> std::string {
+                     for (GraphKind g : kAllGraphKinds)
+                       if (s == to_string(g)) {
+                         nervenet(c).graph = g;
+                         return "";
+                       }
+                     return "graph: '" + s + "' is not one of morphology, star, line, full";
+                   }});
+      t.push_back(nested_int<int>("hidden_dim", "NerveNet's node state width",
+                                  [](TrainConfig& c) -> int& { return nervenet(c).hidden_dim; }, 1,
+                                  4096));
+      t.push_back(nested_int<int>(
+          "propagation_steps", "NerveNet's propagation steps",
+          [](TrainConfig& c) -> int& { return nervenet(c).propagation_steps; }, 0, 16));
+      t.push_back({"mlp_hidden", Kind::kString,
+                   "NerveNet's message and output MLPs' hidden widths, e.g. 64,64 ('' for none)",
+                   [](const TrainConfig& c) {
+                     return widths_text(c.actor.as<NerveNetConfig>()->mlp_hidden);
+                   },
+                   [](TrainConfig& c, const std::string& s) -> std::string {
+                     std::vector<int> widths;
+                     size_t at = 0;
+                     while (at < s.size()) {
+                       size_t comma = s.find(',', at);
+                       if (comma == std::string::npos) comma = s.size();
+                       int64_t v;
+                       if (!parse_int(s.substr(at, comma - at), &v) || v < 1 || v > 4096)
+                         return "mlp_hidden: '" + s + "' is not a list of widths in 1..4096";
+                       widths.push_back(static_cast<int>(v));
+                       at = comma + 1;
+                     }
+                     if (widths.size() > static_cast<size_t>(NerveNetConfig::kMaxMlpLayers))
+                       return "mlp_hidden: at most 4 hidden layers";
+                     nervenet(c).mlp_hidden = widths;
+                     return "";
+                   }});
     });
     t.push_back(nested_real("max_action", "action bound (tanh times this)",
                             [](TrainConfig& c) -> float& { return c.actor.output_scale; }, 1e-6,
@@ -390,11 +443,29 @@ TrainConfig smp_small_config() {
   return c;
 }
 
+TrainConfig nervenet_paper_config() {
+  TrainConfig c = paper_config();
+  c.actor.architecture.emplace<NerveNetConfig>();  // the original's: hidden 64, 4 steps, 64-64
+  return c;
+}
+
+TrainConfig nervenet_small_config() {
+  TrainConfig c = nervenet_paper_config();
+  c.preset = "small";
+  NerveNetConfig& n = nervenet(c);
+  n.hidden_dim = 32;
+  n.propagation_steps = 3;
+  n.mlp_hidden = {32};
+  c.td3.lr = 3e-4;
+  return c;
+}
+
 std::optional<TrainConfig> preset_config(const std::string& name, const std::string& arch) {
   const bool paper = name == "paper", small = name == "small";
   if (!paper && !small) return std::nullopt;
   if (arch == TransformerConfig::kName) return paper ? paper_config() : small_config();
   if (arch == SmpConfig::kName) return paper ? smp_paper_config() : smp_small_config();
+  if (arch == NerveNetConfig::kName) return paper ? nervenet_paper_config() : nervenet_small_config();
   return std::nullopt;
 }
 
@@ -443,7 +514,8 @@ std::vector<ConfigField> config_fields(const TrainConfig& config) {
 
 std::vector<ConfigField> all_config_fields() {
   std::vector<ConfigField> out;
-  for (const std::string& arch : {std::string(TransformerConfig::kName), std::string(SmpConfig::kName)})
+  for (const std::string& arch : {std::string(TransformerConfig::kName),
+                                  std::string(SmpConfig::kName), std::string(NerveNetConfig::kName)})
     for (const ConfigField& f : config_fields(*preset_config("paper", arch))) {
       bool seen = false;
       for (const ConfigField& g : out) seen = seen || g.key == f.key;
@@ -453,14 +525,20 @@ std::vector<ConfigField> all_config_fields() {
 }
 
 std::string set_field(TrainConfig& config, const std::string& key, const std::string& value) {
+  // A key may be a row of several architectures (graph): the row of this run's is the one.
+  const char* other = nullptr;
   for (const Descriptor& d : descriptors()) {
     if (key != d.key) continue;
+    if (d.architecture && std::string(d.architecture) != config.actor.architecture_name()) {
+      other = d.architecture;
+      continue;
+    }
     if (!d.set) return key + " is derived, not set (it comes from the envs)";
-    if (d.architecture && std::string(d.architecture) != config.actor.architecture_name())
-      return key + " is a setting of the " + d.architecture + " architecture; this run's is " +
-             config.actor.architecture_name();
     return d.set(config, value);
   }
+  if (other)
+    return key + " is a setting of the " + other + " architecture; this run's is " +
+           config.actor.architecture_name();
   return "unknown configuration field '" + key + "'";
 }
 

@@ -10,5 +10,6 @@ namespace amorph::nn {
 
 std::unique_ptr<Model> make_transformer_model(const NetworkConfig& config);
 std::unique_ptr<Model> make_smp_model(const NetworkConfig& config);
+std::unique_ptr<Model> make_nervenet_model(const NetworkConfig& config);
 
 }  // namespace amorph::nn
