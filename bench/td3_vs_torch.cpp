@@ -1,6 +1,11 @@
 // td3_vs_torch: the C++ half of bench/td3_vs_torch.py. Times full TD3 iterations of Td3Learner
 // (trainer/nn/include/amorph/nn/td3_update.h) on the paper networks: both critics every
 // iteration, the actor and the three targets every second one.
+//   --arch transformer  the AMORPHEUS paper networks, Adam 1e-4, clip 0.1 (the AM scripts);
+//   --arch smp          SMP at the SMP scripts' size (msg 32, up 64, bases 400-300, both ways,
+//                       max_children 2) on the body --parents (the walker -1,0,1,2,0,4,5), the
+//                       twin critic one network with two Q heads; Adam 1e-4, no clipping (the
+//                       SMP scripts' grad_clipping_value -1).
 //
 // Method: threads pinned (thread i to the i-th CPU of --cpus), --warmup untimed iterations, then
 // --pairs timed pairs of iterations (an even one with the actor step and an odd one without);
@@ -15,6 +20,7 @@
 #include <thread>
 #include <vector>
 
+#include "amorph/body_graph.h"
 #include "amorph/clock.h"
 #include "amorph/nn/td3_update.h"
 #include "args.h"
@@ -27,6 +33,9 @@ using amorph::cli::ArgParser;
 using amorph::cli::Json;
 using amorph::cli::percentiles;
 using namespace amorph::nn;
+using amorph::NetworkConfig;
+using amorph::SmpConfig;
+using amorph::SmpMessages;
 
 double clock_ms(clockid_t clock) {
   timespec ts;
@@ -75,13 +84,13 @@ double parallel_capacity(int threads, const std::vector<int>& cpus) {
 
 int main(int argc, char** argv) {
   ArgParser args("td3_vs_torch",
-                 "Time full TD3 iterations of the C++ trainer (paper networks); "
-                 "bench/td3_vs_torch.py runs this beside PyTorch.",
+                 "Time full TD3 iterations of the C++ trainer (paper networks, the transformer "
+                 "or SMP); bench/td3_vs_torch.py runs this beside PyTorch.",
                  "Output: median, p90, p99 and max milliseconds per iteration (each sample the\n"
                  "mean of one even and one odd iteration); with --json one line with keys\n"
-                 "impl, threads, batch, limbs, pairs, median_ms, p90_ms, p99_ms, max_ms, mean_ms,\n"
-                 "cpu_ms (CPU time of all threads per iteration), parallel_capacity (cores' worth\n"
-                 "of time the machine gave to that many busy threads just before).");
+                 "impl, arch, threads, batch, limbs, pairs, median_ms, p90_ms, p99_ms, max_ms,\n"
+                 "mean_ms, cpu_ms (CPU time of all threads per iteration), parallel_capacity\n"
+                 "(cores' worth of time the machine gave to that many busy threads just before).");
   args.option("--threads", "T", "threads (the batch is split across them)", "1");
   args.option("--cpus", "C[,C...]",
               "CPUs to pin thread i to (the i-th, cycling); empty: no pinning", "0,1");
@@ -90,6 +99,10 @@ int main(int argc, char** argv) {
   args.option("--pairs", "P", "timed pairs of iterations", "50");
   args.option("--warmup", "W", "untimed iterations first", "10");
   args.option("--seed", "S", "network and data seed", "1");
+  args.option("--arch", "A", "transformer or smp", "transformer");
+  args.option("--parents", "P[,P...]",
+              "smp: the body's graph, one parent per limb (--limbs must be its length)",
+              "-1,0,1,2,0,4,5");
   args.flag("--json", "one JSON line");
   if (!args.parse(argc, argv)) return args.exit_code();
   const long long threads = args.integer("--threads"), batch = args.integer("--batch"),
@@ -97,7 +110,14 @@ int main(int argc, char** argv) {
                   warmup = args.integer("--warmup"), seed = args.integer("--seed");
   std::vector<long long> cpus_in;
   if (!args.str("--cpus").empty()) cpus_in = args.integer_list("--cpus");
+  const std::vector<long long> parents_in = args.integer_list("--parents");
+  const std::string arch = args.str("--arch");
   if (args.failed()) return 2;
+  if (arch != "transformer" && arch != "smp")
+    return args.usage_error("--arch must be transformer or smp");
+  if (arch == "smp" && static_cast<long long>(parents_in.size()) != limbs)
+    return args.usage_error("--arch smp: --limbs " + std::to_string(limbs) + " but --parents has " +
+                            std::to_string(parents_in.size()) + " entries");
   if (threads < 1 || threads > 64) return args.usage_error("--threads must be in 1..64");
   if (batch < threads || batch > 100000) return args.usage_error("--batch must be in threads..1e5");
   if (limbs < 1 || limbs > 64) return args.usage_error("--limbs must be in 1..64");
@@ -107,7 +127,21 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "td3_vs_torch: warning: could not pin to CPU %d\n", cpus[0]);
 
   const int B = static_cast<int>(batch), L = static_cast<int>(limbs), S = 19, N = B * L;
-  Td3Learner learner(paper_actor_config(S), Td3Config{}, static_cast<uint64_t>(seed), B, L,
+  NetworkConfig actor_config = paper_actor_config(S);
+  Td3Config td3;  // the AM scripts': lr 1e-4, clip 0.1, tau 0.046, policy_freq 2
+  std::vector<int> parents;
+  if (arch == "smp") {
+    // trainer::preset_config("paper", "smp"): SmpConfig's defaults are the SMP scripts' sizes.
+    SmpConfig& smp = actor_config.architecture.emplace<SmpConfig>();
+    smp.messages = SmpMessages::kBothWays;
+    smp.max_children = 2;
+    td3.grad_clip = -1;
+    parents.assign(parents_in.begin(), parents_in.end());
+    if (!amorph::is_preorder_tree(parents.data(), L))
+      return args.usage_error("--parents is not a tree in pre-order (parents[0] -1 or -2, "
+                              "0 <= parents[i] < i)");
+  }
+  Td3Learner learner(actor_config, td3, static_cast<uint64_t>(seed), B, L,
                      static_cast<int>(threads), cpus);
   std::mt19937_64 rng(static_cast<uint64_t>(seed) + 1);
   std::normal_distribution<float> g(0.0f, 1.0f);
@@ -128,7 +162,8 @@ int main(int argc, char** argv) {
     const Batch& b = batches[it % batches.size()];
     draw_smoothing_noise(noise.data(), N, config.policy_noise, config.noise_clip, rng);
     learner.iteration(Td3Batch{b.state.data(), b.action.data(), b.reward.data(),
-                               b.not_done.data(), b.next_state.data(), noise.data(), B, L},
+                               b.not_done.data(), b.next_state.data(), noise.data(), B, L,
+                               parents.empty() ? nullptr : parents.data()},
                       it);
     ++it;
   };
@@ -151,6 +186,7 @@ int main(int argc, char** argv) {
     Json j;
     j.begin_object()
         .field("impl", "amorph")
+        .field("arch", arch)
         .field("threads", threads)
         .field("batch", batch)
         .field("limbs", limbs)
@@ -165,11 +201,11 @@ int main(int argc, char** argv) {
         .end_object();
     std::printf("%s\n", j.str().c_str());
   } else {
-    std::printf("amorph TD3 iteration, batch %d x %d limbs, %lld thread(s): median %.2f ms, "
-                "p90 %.2f, p99 %.2f, max %.2f; CPU %.2f ms per iteration (%lld pairs after %lld "
-                "warm-up); the machine gave %.2f cores' worth of time to %lld busy threads\n",
-                B, L, threads, stats.p50, p90, stats.p99, stats.max, cpu_per_iteration, pairs,
-                warmup, capacity, threads);
+    std::printf("amorph TD3 iteration (%s), batch %d x %d limbs, %lld thread(s): median %.2f "
+                "ms, p90 %.2f, p99 %.2f, max %.2f; CPU %.2f ms per iteration (%lld pairs after "
+                "%lld warm-up); the machine gave %.2f cores' worth of time to %lld busy threads\n",
+                arch.c_str(), B, L, threads, stats.p50, p90, stats.p99, stats.max,
+                cpu_per_iteration, pairs, warmup, capacity, threads);
   }
   return 0;
 }

@@ -21,8 +21,18 @@ times and reports the median of the medians, because the machine is shared. Befo
 with T > 1 threads a probe measures how many cores' worth of time the machine gives T busy
 threads (printed: near 1.0 means the timings cannot show a parallel speed-up).
 
+--arch smp times SMP instead (shared modular policies, at the SMP scripts' size: msg 32, up 64,
+MLP bases 400-300, messages both ways, max_children 2) on the walker (parents -1,0,1,2,0,4,5;
+--parents for another body), batch 100: ours with the twin critic as one network with two Q heads,
+PyTorch with the reference's modules (tools/python/smp_torch.py's SmpActor and SmpCritic, its
+plain recursive path, eager: one small module call per limb) through
+bench/td3_vs_torch_model.SmpTD3, which tests/trainer/torch_parity_smp_test.cpp checks against
+the C++ iteration. Adam lr 1e-4, no gradient clipping (the SMP scripts' grad_clipping_value -1),
+tau 0.046, actor and targets every second iteration.
+
 Run with /usr/bin/python3 (Debian's python3-torch):
   /usr/bin/python3 bench/td3_vs_torch.py --build build-trainer
+  /usr/bin/python3 bench/td3_vs_torch.py --build build-trainer --arch smp --threads 1
 """
 import argparse
 import json
@@ -41,11 +51,15 @@ def torch_worker(args):
     os.sched_setaffinity(0, cpus)
     import torch
     sys.path.insert(0, HERE)
-    from td3_vs_torch_model import PAPER, TD3
+    from td3_vs_torch_model import PAPER, SMP_PAPER, TD3, SmpTD3
     torch.set_num_threads(args.torch_threads)
     torch.manual_seed(args.seed)
     B, L, S = args.batch, args.limbs, 19
-    td3 = TD3(state_features=S, model=PAPER)
+    if args.arch == "smp":
+        td3 = SmpTD3(parents=parse_parents(args.parents), state_features=S, grad_clip=-1.0,
+                     model=SMP_PAPER)
+    else:
+        td3 = TD3(state_features=S, model=PAPER)
     batches = []
     for _ in range(4):
         batches.append(dict(state=torch.randn(B, L, S), next_state=torch.randn(B, L, S),
@@ -74,12 +88,17 @@ def torch_worker(args):
                    if "blas" in line.split()[-1]})
     cpu_ms = (time.process_time() - cpu0) / (2 * args.pairs) * 1e3
     samples.sort()
-    print(json.dumps(dict(impl="torch", threads=args.threads, median_ms=statistics.median(samples),
+    print(json.dumps(dict(impl="torch", arch=args.arch, threads=args.threads,
+                          median_ms=statistics.median(samples),
                           p90_ms=samples[min(len(samples) - 1, len(samples) * 9 // 10)],
                           max_ms=samples[-1], cpu_ms=cpu_ms,
                           torch_threads=torch.get_num_threads(),
                           torch_version=torch.__version__,
                           blas=[os.path.realpath(p) for p in blas])))
+
+
+def parse_parents(text):
+    return [int(p) for p in text.split(",")]
 
 
 def run_json(cmd, env=None):
@@ -100,6 +119,11 @@ def main():
     ap.add_argument("--batch", type=int, default=100)
     ap.add_argument("--limbs", type=int, default=7)
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--arch", choices=("transformer", "smp"), default="transformer",
+                    help="the AMORPHEUS transformer or SMP (the SMP scripts' networks)")
+    ap.add_argument("--parents", default="-1,0,1,2,0,4,5",
+                    help="--arch smp: the body's graph, one parent per limb (default the walker; "
+                    "--limbs must be its length)")
     ap.add_argument("--json", action="store_true", help="one JSON line per thread count")
     ap.add_argument("--torch-worker", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--threads-one", type=int, dest="threads_one", help=argparse.SUPPRESS)
@@ -109,17 +133,22 @@ def main():
         args.threads = args.threads_one
         return torch_worker(args)
 
+    if args.arch == "smp" and len(parse_parents(args.parents)) != args.limbs:
+        sys.exit("td3_vs_torch.py: --limbs %d but --parents has %d entries"
+                 % (args.limbs, len(parse_parents(args.parents))))
     binary = os.path.join(args.build, "bench", "td3_vs_torch")
     if not os.path.exists(binary):
         sys.exit("td3_vs_torch.py: %s not found; build it: cmake --build %s --target td3_vs_torch"
                  % (binary, args.build))
     common = ["--pairs", str(args.pairs), "--warmup", str(args.warmup), "--batch",
-              str(args.batch), "--limbs", str(args.limbs), "--seed", str(args.seed)]
+              str(args.batch), "--limbs", str(args.limbs), "--seed", str(args.seed), "--arch",
+              args.arch, "--parents=" + args.parents]
     if not args.json:
-        print("TD3 iteration, paper networks, batch %d x %d limbs, %d pairs after %d warm-up, "
-              "%d repeat(s); ms per iteration (median; p90)" % (args.batch, args.limbs,
-                                                               args.pairs, args.warmup,
-                                                               args.repeats))
+        what = ("SMP (msg 32, up 64, bases 400-300, both ways; parents %s; no clipping)"
+                % args.parents if args.arch == "smp" else "transformer")
+        print("TD3 iteration, paper networks, %s, batch %d x %d limbs, %d pairs after %d "
+              "warm-up, %d repeat(s); ms per iteration (median; p90)"
+              % (what, args.batch, args.limbs, args.pairs, args.warmup, args.repeats))
     for threads in [int(t) for t in args.threads.split(",")]:
         cpus = ",".join(str(c) for c in range(threads))
         # PyTorch's threads: its intra-op pool (OpenMP) and OpenBLAS's own pool. With several
@@ -159,7 +188,8 @@ def main():
         tcpu = statistics.median(r["cpu_ms"] for r in best_runs)
         theirs = best_runs
         if args.json:
-            print(json.dumps(dict(threads=threads, amorph_median_ms=a, amorph_p90_ms=a90,
+            print(json.dumps(dict(arch=args.arch, threads=threads, amorph_median_ms=a,
+                                  amorph_p90_ms=a90,
                                   torch_median_ms=t, torch_p90_ms=t90, speedup=t / a,
                                   amorph_cpu_ms=acpu, torch_cpu_ms=tcpu,
                                   parallel_capacity=capacity,

@@ -7,6 +7,8 @@ and Adam; every policy_freq-th iteration the actor (-mean Q1) and Polyak updates
 networks.
 Used by bench/td3_vs_torch.py (timing) and tests/trainer/torch_reference.py (parity with the
 C++ Td3Learner, which makes sure both sides of the benchmark compute the same thing).
+SmpTD3 (below) is the same update on the reference's SMP modules (tools/python/smp_torch.py),
+for bench/td3_vs_torch.py --arch smp and tests/trainer/torch_reference_smp.py.
 
 Batch layout (batch-first, as our replay buffer stores it): state and next_state (B, L, S),
 action and noise (B, L), reward and not_done (B, 1). The smoothing noise is an input so that a
@@ -146,3 +148,142 @@ def list_names(model):
     if model.transformer_encoder.norm is not None:
         names += ["final_norm.weight", "final_norm.bias"]
     return names + ["decoder.weight", "decoder.bias"]
+
+
+# ---------------------------------------------------------------------------------------------
+# SMP: the same TD3 update on the reference's ActorGraphPolicy and CriticGraphPolicy
+# (tools/python/smp_torch.py's SmpActor and SmpCritic, the reference's modules on its plain
+# recursive path: one small module call per limb). Used by bench/td3_vs_torch.py --arch smp and
+# tests/trainer/torch_reference_smp.py (parity with Td3Learner on an SMP actor).
+#
+# The twin critic is ONE network with two Q heads (baseQ1, baseQ2) over one message passing, as
+# the reference's; it returns each limb's Q (B, L) per head. That is the reference's default
+# torchfold path (docs/reference.md §1.3): its --disable_fold path would instead sum the limbs'
+# Qs into one per sample, which no script runs. Losses as TD3.train_single: target
+# r + not_done * discount * min(Q1', Q2') per limb (reward (B, 1) broadcast over the limbs),
+# F.mse_loss over B x L per head, -mean over B x L of Q1(s, pi(s)). The SMP scripts clip no
+# gradient (grad_clipping_value -1, the default here) and use lr 1e-4, tau 0.046.
+
+from smp_torch import SmpActor, SmpCritic  # noqa: E402
+
+# The SMP scripts' networks (the reference's defaults): msg 32, up 64, MLP bases 400-300, both
+# ways; max_children 2 fits the walkers.
+SMP_PAPER = dict(msg_dim=32, max_children=2, up_hidden=64, hidden1=400, hidden2=300,
+                 messages="both_ways")
+WALKER = [-1, 0, 1, 2, 0, 4, 5]
+
+
+def smp_q1(critic, state, action, parents):
+    """The reference's CriticGraphPolicy.Q1: the whole message passing and the first head only
+    (SmpCritic computes num_q heads; for this call it computes one)."""
+    mods = [m for m in critic.modules() if hasattr(m, "num_q")]
+    saved = [m.num_q for m in mods]
+    for m in mods:
+        m.num_q = 1
+    try:
+        return critic(state, action, parents)[0]
+    finally:
+        for m, n in zip(mods, saved):
+            m.num_q = n
+
+
+def grad_norm(params):
+    """clip_grad_norm_'s total 2-norm of the gradients, without clipping them."""
+    grads = [p.grad.detach() for p in params if p.grad is not None]
+    return float(torch.norm(torch.stack([torch.norm(g, 2.0) for g in grads]), 2.0))
+
+
+class SmpTD3:
+    def __init__(self, parents=WALKER, state_features=19, lr=1e-4, discount=0.99, tau=0.046,
+                 policy_freq=2, grad_clip=-1.0, max_action=1.0, model=SMP_PAPER,
+                 report_norms=False):
+        self.actor = SmpActor(state_features, 1, max_action=max_action, **model)
+        self.critic = SmpCritic(state_features, 1, **model)
+        self.actor_target = copy.deepcopy(self.actor)
+        self.critic_target = copy.deepcopy(self.critic)
+        self.actor_optimizer = torch.optim.Adam(self.actor.parameters(), lr=lr)
+        self.critic_optimizer = torch.optim.Adam(self.critic.parameters(), lr=lr)
+        self.parents = list(parents)
+        self.discount, self.tau, self.policy_freq = discount, tau, policy_freq
+        self.grad_clip, self.max_action = grad_clip, max_action
+        # Pre-clip gradient norms even without clipping (the parity test compares them; the
+        # reference computes none then, so the benchmark leaves this off).
+        self.report_norms = report_norms
+
+    def sync_targets(self):
+        self.actor_target.load_state_dict(self.actor.state_dict())
+        self.critic_target.load_state_dict(self.critic.state_dict())
+
+    def _step(self, loss, module, optimizer, key, out):
+        optimizer.zero_grad()
+        loss.backward()
+        if self.grad_clip > 0:
+            out[key] = float(nn.utils.clip_grad_norm_(module.parameters(), self.grad_clip))
+        elif self.report_norms:
+            out[key] = grad_norm(module.parameters())
+        optimizer.step()
+
+    def iteration(self, state, action, reward, not_done, next_state, noise, it, parents=None):
+        """state, next_state (B, L, S); action, noise (B, L); reward, not_done (B, 1)."""
+        parents = self.parents if parents is None else parents
+        B, L, S = state.shape
+        s = state.reshape(B, L * S)
+        ns = next_state.reshape(B, L * S)
+        out = {}
+        with torch.no_grad():
+            next_action = self.actor_target(ns, parents) + noise
+            next_action = next_action.clamp(-self.max_action, self.max_action)
+            target_q1, target_q2 = self.critic_target(ns, next_action, parents)
+            target_q = torch.min(target_q1, target_q2)
+            target_q = reward + (not_done * self.discount * target_q)
+        current_q1, current_q2 = self.critic(s, action, parents)
+        critic_loss = F.mse_loss(current_q1, target_q) + F.mse_loss(current_q2, target_q)
+        self._step(critic_loss, self.critic, self.critic_optimizer, "critic_grad_norm", out)
+        out["critic_loss"] = float(critic_loss)
+        if it % self.policy_freq == 0:
+            actor_loss = -smp_q1(self.critic, s, self.actor(s, parents), parents).mean()
+            self._step(actor_loss, self.actor, self.actor_optimizer, "actor_grad_norm", out)
+            for param, target_param in zip(self.critic.parameters(),
+                                           self.critic_target.parameters()):
+                target_param.data.copy_(self.tau * param.data + (1 - self.tau) * target_param.data)
+            for param, target_param in zip(self.actor.parameters(),
+                                           self.actor_target.parameters()):
+                target_param.data.copy_(self.tau * param.data + (1 - self.tau) * target_param.data)
+            out["actor_loss"] = float(actor_loss)
+        return out
+
+
+# Our SMP tensor names (schemas/policy.fbs, SmpConfig: "sNet.fc1.weight",
+# "critic.baseQ2.l3.bias") <-> the reference's state_dict keys ("sNet.0.fc1.weight", ...): the
+# one module of each ModuleList is its entry 0.
+def smp_torch_name(name):
+    module, rest = name.split(".", 1)
+    return "%s.0.%s" % (module, rest)
+
+
+def smp_our_name(key):
+    module, index, rest = key.split(".", 2)
+    if index != "0":
+        raise KeyError("%s: not the shared module 0" % key)
+    return "%s.%s" % (module, rest)
+
+
+def load_smp_named(model, tensors):
+    """Copies {our name: array} into an SmpActor or SmpCritic; every parameter must be given
+    and every name known."""
+    target = model.state_dict()
+    state = {}
+    for k, v in tensors.items():
+        key = smp_torch_name(k)
+        if key not in target:
+            raise KeyError("%s (%s) is not a tensor of this network" % (k, key))
+        state[key] = torch.as_tensor(v).reshape(target[key].shape)
+    missing = set(target) - set(state)
+    if missing:
+        raise KeyError("no values for %s" % sorted(missing))
+    model.load_state_dict(state)
+
+
+def smp_named(model):
+    """{our name: tensor} of an SmpActor or SmpCritic, the inverse of load_smp_named."""
+    return {smp_our_name(k): v for k, v in model.state_dict().items()}

@@ -8,6 +8,11 @@ amorph_test(trainer_export_test LABEL trainer SOURCES export_test.cpp LIBS amorp
 # Runs tests/trainer/torch_reference.py with /usr/bin/python3 (python3-torch).
 amorph_test(trainer_torch_parity_test LABEL trainer SOURCES torch_parity_test.cpp LIBS amorph_nn)
 target_compile_definitions(trainer_torch_parity_test PRIVATE AMORPH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+# The same for SMP: tests/trainer/torch_reference_smp.py (tools/python/smp_torch.py's modules).
+amorph_test(trainer_torch_parity_smp_test LABEL trainer SOURCES torch_parity_smp_test.cpp
+            LIBS amorph_nn)
+target_compile_definitions(trainer_torch_parity_smp_test PRIVATE
+                           AMORPH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 amorph_test(trainer_optim_test LABEL trainer SOURCES optim_test.cpp LIBS amorph_nn)
 amorph_test(trainer_td3_update_test LABEL trainer SOURCES td3_update_test.cpp LIBS amorph_nn)
 amorph_test(trainer_no_alloc_test LABEL trainer SOURCES no_alloc_test.cpp LIBS amorph_nn)

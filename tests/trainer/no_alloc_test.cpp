@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "amorph/nn/td3_update.h"
+#include "support/random_policy.h"
 #include "support/alloc_counter.h"
 
 namespace amorph::nn {
@@ -53,6 +54,34 @@ TEST(NoAlloc, Td3IterationAtThePaperSize) {
         learner.iteration(batch, it);
       }
       EXPECT_EQ(armed.count(), 0) << threads << " thread(s), " << limbs << " limbs";
+    }
+  }
+}
+
+TEST(NoAlloc, Td3IterationOfTheGraphPolicies) {
+  // SMP (its twin critic in one network) and NerveNet, small, on a walker's tree and a chain.
+  const int B = 20, S = 19;
+  std::mt19937_64 rng(2);
+  std::normal_distribution<float> g(0.0f, 1.0f);
+  std::vector<float> state(B * 7 * S), next_state(B * 7 * S), action(B * 7), reward(B),
+      not_done(B, 1.0f), noise(B * 7);
+  for (auto* v : {&state, &next_state, &action, &reward})
+    for (float& x : *v) x = g(rng);
+  NetworkConfig smp = amorph::testing::small_smp_config(SmpMessages::kBothWays, false,
+                                                        GraphKind::kMorphology, 2);
+  NetworkConfig nervenet = amorph::testing::small_nervenet_config(GraphKind::kMorphology);
+  const std::vector<int> walker = {-1, 0, 1, 2, 0, 4, 5}, chain = {-1, 0, 1};
+  for (const NetworkConfig& actor : {smp, nervenet}) {
+    Td3Learner learner(actor, {}, 3, B, 7, 2);
+    for (const std::vector<int>& tree : {walker, chain}) {
+      const int limbs = static_cast<int>(tree.size());
+      Td3Batch batch{state.data(), action.data(), reward.data(), not_done.data(),
+                     next_state.data(), noise.data(), B, limbs, tree.data()};
+      learner.iteration(batch, 0);
+      learner.iteration(batch, 1);
+      Armed armed;
+      for (int it = 2; it < 6; ++it) learner.iteration(batch, it);
+      EXPECT_EQ(armed.count(), 0) << actor.architecture_name() << ", " << limbs << " limbs";
     }
   }
 }

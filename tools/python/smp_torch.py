@@ -25,7 +25,8 @@ order the reference's memoised recursion computes them in.
 
 Shapes: state (B x L*S), action (B x L) for the critic, S the per-limb state size; the actor
 returns max_action * tanh(.) per limb (B x L, or B x L x O for O > 1 outputs), the critic one
-B x L tensor per Q head, unsummed (the reference's caller sums them over the limbs).
+B x L tensor per Q head, per limb (as the reference returns them on its torchfold path, which
+its scripts run; only its --disable_fold path sums them over the limbs).
 """
 import torch
 from torch import nn

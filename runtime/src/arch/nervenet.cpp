@@ -177,7 +177,7 @@ class NerveNetNetwork final : public Network {
   const KernelSet& kernels() const noexcept override { return kernels_; }
 
   ActStatus run(const Batch& b, const Workspace& ws, float* out,
-                float* attention) const noexcept override AMORPH_NONBLOCKING;
+                float* attention) const noexcept AMORPH_NONBLOCKING override;
 
  private:
   static LinearLayer view_gru(const Policy& policy, const std::string& which) {

@@ -191,7 +191,7 @@ class SmpNetwork final : public Network {
   const KernelSet& kernels() const noexcept override { return kernels_; }
 
   ActStatus run(const Batch& b, const Workspace& ws, float* out,
-                float* attention) const noexcept override AMORPH_NONBLOCKING;
+                float* attention) const noexcept AMORPH_NONBLOCKING override;
 
  private:
   std::array<size_t, kFloatBlocks> float_sizes(size_t T) const {

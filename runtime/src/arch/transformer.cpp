@@ -178,7 +178,7 @@ class TransformerNetwork final : public Network {
   const KernelSet& kernels() const noexcept override { return kernels_; }
 
   ActStatus run(const Batch& b, const Workspace& ws, float* out,
-                float* attention) const noexcept override AMORPH_NONBLOCKING;
+                float* attention) const noexcept AMORPH_NONBLOCKING override;
 
  private:
   // The scratch blocks in arena order: h, normed, qkv, ctx, ff, dec_in, probs [floats].

@@ -179,7 +179,9 @@ SmpWorkspace<T>::SmpWorkspace(const ModelLayout& layout, int max_batch, int max_
   memory_ = AlignedBuffer<T>(used);
   base = memory_.data();
   carve();
-  for (std::vector<int>* v : {&parent, &slot_up, &slot_down, &pos}) v->assign(max_limbs, 0);
+  for (std::vector<int>* v : {&parent, &slot_up, &slot_down, &pos, &order, &depth, &children})
+    v->assign(max_limbs, 0);
+  fill.assign(static_cast<size_t>(max_limbs) + 1, 0);
   level_begin.assign(static_cast<size_t>(max_limbs) + 2, 0);
 }
 
@@ -204,7 +206,9 @@ void smp_forward(SmpWorkspace<T>& ws, const ModelLayout& layout, const SmpParams
   // The graph: parents on the policy's kind, depths, ranks, the flipped root's slot.
   std::vector<int>& parent = ws.parent;
   const int root_mark = parents ? parents[0] : kNoParent;
-  std::vector<int> depth(static_cast<size_t>(L)), children(static_cast<size_t>(L), 0);
+  std::vector<int>& depth = ws.depth;
+  std::vector<int>& children = ws.children;
+  std::fill(children.begin(), children.begin() + L, 0);
   int max_depth = 0;
   for (int i = 0; i < L; ++i) {
     int q = -1;
@@ -231,7 +235,8 @@ void smp_forward(SmpWorkspace<T>& ws, const ModelLayout& layout, const SmpParams
   std::fill(lb.begin(), lb.end(), 0);
   for (int i = 0; i < L; ++i) ++lb[depth[i] + 1];
   for (int l = 0; l <= max_depth; ++l) lb[l + 1] += lb[l];
-  std::vector<int> fill(lb.begin(), lb.begin() + max_depth + 1);
+  std::vector<int>& fill = ws.fill;
+  std::copy(lb.begin(), lb.begin() + max_depth + 1, fill.begin());
   for (int i = 0; i < L; ++i) ws.pos[i] = fill[depth[i]]++;
   // rows of limb i: pos[i] * B .. + B; of level l: lb[l] * B .. lb[l + 1] * B.
   auto row_of = [&](int limb, int b) { return ws.pos[limb] * B + b; };
@@ -241,7 +246,7 @@ void smp_forward(SmpWorkspace<T>& ws, const ModelLayout& layout, const SmpParams
       std::memcpy(row(ws.x, row_of(i, b), d.F), input + (static_cast<size_t>(b) * L + i) * d.F,
                   sizeof(T) * d.F);
 
-  std::vector<int> order(static_cast<size_t>(L));  // the limb at each position
+  std::vector<int>& order = ws.order;  // the limb at each position
   for (int i = 0; i < L; ++i) order[ws.pos[i]] = i;
 
   const bool up_heads = s.messages == SmpMessages::kBottomUp;
@@ -357,8 +362,7 @@ void smp_backward(T* dinput, const SmpParams<T>* grads, SmpWorkspace<T>& ws, con
   const int N = B * L, UI = d.up_in(), DI = d.down_in(), HI = d.head_in(), MC = d.M * d.C;
   const std::vector<int>& lb = ws.level_begin;
   const std::vector<int>& parent = ws.parent;
-  std::vector<int> order(static_cast<size_t>(L));
-  for (int i = 0; i < L; ++i) order[ws.pos[i]] = i;
+  const std::vector<int>& order = ws.order;
   auto row_of = [&](int limb, int b) { return ws.pos[limb] * B + b; };
   const bool up_heads = s.messages == SmpMessages::kBottomUp;
   const bool critic = s.is_critic();

@@ -62,6 +62,8 @@ class SmpWorkspace {
   // The last forward's sizes and graph (levels, parents, message slots), for the backward.
   int batch = 0, limbs = 0, max_depth = 0;
   std::vector<int> parent, slot_up, slot_down, pos, level_begin;  // (max_limbs [+1])
+  std::vector<int> order;                                         // (max_limbs) limb at a position
+  std::vector<int> depth, children, fill;                         // the forward's scratch
 
   // Activations, level order (row = pos[limb] * B + sample).
   T* x = nullptr;         // (N x F) the input
