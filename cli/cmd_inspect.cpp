@@ -15,16 +15,6 @@ namespace {
 
 const char* norm_name(NormPlacement p) { return p == NormPlacement::kPreNorm ? "pre" : "post"; }
 const char* squash_name(OutputSquash s) { return s == OutputSquash::kTanh ? "tanh" : "identity"; }
-const char* messages_name(SmpMessages m) {
-  switch (m) {
-    case SmpMessages::kBothWays: return "both_ways";
-    case SmpMessages::kBottomUp: return "bottom_up";
-    case SmpMessages::kTopDown: return "top_down";
-    case SmpMessages::kNone: return "none";
-  }
-  return "?";
-}
-
 // One architecture setting as both outputs show it: its schema name and its value.
 using SettingValue = std::variant<long long, double, bool, std::string>;
 struct Setting {
@@ -48,7 +38,7 @@ std::vector<Setting> architecture_settings(const NetworkConfig& c) {
               {"layer_norm_eps", double{t.layer_norm_eps}}};
     }
     std::vector<Setting> operator()(const SmpConfig& s) const {
-      return {{"messages", std::string(messages_name(s.messages))},
+      return {{"messages", std::string(to_string(s.messages))},
               {"graph", std::string(to_string(s.graph))},
               {"msg_dim", s.msg_dim},
               {"max_children", s.max_children},

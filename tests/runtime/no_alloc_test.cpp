@@ -87,8 +87,7 @@ TEST_P(NoAllocKernels, ActEveryLimbCountAllocatesNothing) {
 }
 
 TEST_P(NoAllocKernels, SmpEveryVariantLimbCountAndGraphAllocatesNothing) {
-  for (SmpMessages m : {SmpMessages::kBothWays, SmpMessages::kBottomUp, SmpMessages::kTopDown,
-                        SmpMessages::kNone})
+  for (SmpMessages m : kAllSmpMessages)
     for (bool critic : {false, true}) {
       const NetworkConfig c = testing::small_smp_config(m, critic);
       auto bytes = testing::random_policy_bytes(c, 1);

@@ -55,8 +55,7 @@ TEST_P(Realtime, ActAndBatchAreNonblocking) {
 }
 
 TEST_P(Realtime, SmpCallsAreNonblocking) {
-  for (SmpMessages m : {SmpMessages::kBothWays, SmpMessages::kBottomUp, SmpMessages::kTopDown,
-                        SmpMessages::kNone})
+  for (SmpMessages m : kAllSmpMessages)
     for (bool critic : {false, true}) {
       const NetworkConfig c = testing::small_smp_config(m, critic);
       auto bytes = testing::random_policy_bytes(c, 2);

@@ -19,18 +19,6 @@ namespace {
 using testing::all_close;
 using testing::small_smp_config;
 
-constexpr SmpMessages kVariants[] = {SmpMessages::kBothWays, SmpMessages::kBottomUp,
-                                     SmpMessages::kTopDown, SmpMessages::kNone};
-
-const char* name(SmpMessages m) {
-  switch (m) {
-    case SmpMessages::kBothWays: return "both_ways";
-    case SmpMessages::kBottomUp: return "bottom_up";
-    case SmpMessages::kTopDown: return "top_down";
-    case SmpMessages::kNone: return "none";
-  }
-  return "?";
-}
 
 struct Net {
   NetworkConfig config;
@@ -76,7 +64,7 @@ const std::vector<std::vector<int>>& trees() {
 }
 
 TEST(Smp, MatchesTheRecursiveReferenceForEveryVariantAndGraph) {
-  for (SmpMessages m : kVariants)
+  for (SmpMessages m : kAllSmpMessages)
     for (bool critic : {false, true})
       for (GraphKind g : {GraphKind::kMorphology, GraphKind::kStar, GraphKind::kLine}) {
         // Star graphs give the torso every limb: room for the 9-limb tree's 8 children.
@@ -90,7 +78,7 @@ TEST(Smp, MatchesTheRecursiveReferenceForEveryVariantAndGraph) {
           ASSERT_EQ(s.session->act(tokens.data(), tree.data(), n, out.data()), ActStatus::kOk);
           const std::vector<double> expected = reference(net, tokens, tree);
           EXPECT_TRUE(all_close(out, expected, expected.size(), 1e-5, 1e-5))
-              << name(m) << (critic ? " critic " : " actor ") << to_string(g) << ", " << n
+              << to_string(m) << (critic ? " critic " : " actor ") << to_string(g) << ", " << n
               << " limbs, root " << tree[0];
         }
       }
@@ -100,7 +88,7 @@ TEST(Smp, TheFlippedRootChangesTheMessagesItShould) {
   // Flipping the torso's first child's slot changes what limb 1 (and its leg) hears top-down,
   // and nothing for a network without top-down messages.
   std::vector<int> plain = trees()[0], flipped = trees()[4];
-  for (SmpMessages m : kVariants) {
+  for (SmpMessages m : kAllSmpMessages) {
     Net net = make_net(small_smp_config(m, false), 8);
     auto s = Session::create(net.policy, 7);
     auto tokens = testing::random_tokens(7, 19, 3);
@@ -110,14 +98,14 @@ TEST(Smp, TheFlippedRootChangesTheMessagesItShould) {
     const bool down = m == SmpMessages::kBothWays || m == SmpMessages::kTopDown;
     for (int i = 0; i < 7; ++i) {
       const bool first_leg = i >= 1 && i <= 3;
-      if (down && first_leg) EXPECT_NE(a[i], b[i]) << name(m) << " limb " << i;
-      else EXPECT_EQ(a[i], b[i]) << name(m) << " limb " << i;
+      if (down && first_leg) EXPECT_NE(a[i], b[i]) << to_string(m) << " limb " << i;
+      else EXPECT_EQ(a[i], b[i]) << to_string(m) << " limb " << i;
     }
   }
 }
 
 TEST(Smp, ABatchMixingGraphsEqualsOneCallPerRobot) {
-  for (SmpMessages m : kVariants)
+  for (SmpMessages m : kAllSmpMessages)
     for (bool critic : {false, true}) {
       Net net = make_net(small_smp_config(m, critic), 21);
       const int F = net.config.features_per_token, O = net.config.outputs_per_token;
@@ -139,7 +127,7 @@ TEST(Smp, ABatchMixingGraphsEqualsOneCallPerRobot) {
                                  one.data()),
                   ActStatus::kOk);
         EXPECT_TRUE(all_close(batch.data() + at * O, one, one.size(), 1e-6, 1e-6))
-            << name(m) << " robot " << r;
+            << to_string(m) << " robot " << r;
       }
     }
 }

@@ -26,9 +26,6 @@ using testing::normal_vector;
 using testing::Probe;
 using Vec = std::vector<double>;
 
-constexpr SmpMessages kVariants[] = {SmpMessages::kBothWays, SmpMessages::kBottomUp,
-                                     SmpMessages::kTopDown, SmpMessages::kNone};
-
 // Small but complete: msg 4, up 5, bases 6-5 (the test helper's widths are wider).
 NetworkConfig tiny(SmpMessages m, bool critic, GraphKind g = GraphKind::kMorphology, int C = 3) {
   NetworkConfig c = amorph::testing::small_smp_config(m, critic, g, C);
@@ -47,7 +44,7 @@ const std::vector<std::vector<int>>& trees() {
 }
 
 TEST(SmpModel, ForwardEqualsTheRuntimeOnTheExportedFile) {
-  for (SmpMessages m : kVariants)
+  for (SmpMessages m : kAllSmpMessages)
     for (bool critic : {false, true}) {
       const NetworkConfig c = amorph::testing::small_smp_config(m, critic);
       auto model = make_train_model(c);
@@ -71,7 +68,7 @@ TEST(SmpModel, ForwardEqualsTheRuntimeOnTheExportedFile) {
                     ActStatus::kOk);
           EXPECT_TRUE(all_close(ws->output() + b * L * c.outputs_per_token, out, out.size(),
                                 1e-5, 1e-5))
-              << "variant " << static_cast<int>(m) << (critic ? " critic" : " actor")
+              << to_string(m) << (critic ? " critic" : " actor")
               << ", sample " << b << ", " << L << " limbs";
         }
       }
@@ -107,10 +104,10 @@ void check_gradients(const NetworkConfig& c, const std::vector<int>& tree, int B
 }
 
 TEST(SmpModel, GradientsMatchFiniteDifferencesForEveryVariant) {
-  for (SmpMessages m : kVariants)
+  for (SmpMessages m : kAllSmpMessages)
     for (bool critic : {false, true})
       for (const std::vector<int>& tree : trees()) {
-        SCOPED_TRACE("variant " + std::to_string(static_cast<int>(m)) +
+        SCOPED_TRACE(std::string(to_string(m)) +
                      (critic ? " critic" : " actor") + ", root " + std::to_string(tree[0]) +
                      ", " + std::to_string(tree.size()) + " limbs");
         check_gradients(tiny(m, critic), tree, 2);

@@ -31,17 +31,6 @@ const NerveNetConfig& nervenet_of(const ModelLayout& layout) {
 constexpr double kMeanEps = 1e-10;  // the original's denominator guard
 
 template <typename T>
-LinearParams<T> bind_linear(const ModelLayout& layout, T* base, const std::string& prefix) {
-  const TensorSlot& w = layout.slot(prefix + "weight");
-  LinearParams<T> l;
-  l.weight = base + w.offset;
-  l.bias = base + layout.slot(prefix + "bias").offset;
-  l.out = static_cast<int>(w.shape[0]);
-  l.in = static_cast<int>(w.shape[1]);
-  return l;
-}
-
-template <typename T>
 T sigmoid(T x) {
   return T(1) / (T(1) + std::exp(-x));
 }

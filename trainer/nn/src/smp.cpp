@@ -34,17 +34,6 @@ SmpDims dims_of(const ModelLayout& layout) {
 }
 
 template <typename T>
-LinearParams<T> bind_linear(const ModelLayout& layout, T* base, const std::string& prefix) {
-  const TensorSlot& w = layout.slot(prefix + "weight");
-  LinearParams<T> l;
-  l.weight = base + w.offset;
-  l.bias = base + layout.slot(prefix + "bias").offset;
-  l.out = static_cast<int>(w.shape[0]);
-  l.in = static_cast<int>(w.shape[1]);
-  return l;
-}
-
-template <typename T>
 MlpParams<T> bind_mlp(const ModelLayout& layout, T* base, const std::string& prefix) {
   return {bind_linear(layout, base, prefix + "l1."), bind_linear(layout, base, prefix + "l2."),
           bind_linear(layout, base, prefix + "l3.")};

@@ -27,16 +27,6 @@ std::string widths_text(const std::vector<int>& widths) {
   return s;
 }
 
-const char* messages_name(SmpMessages m) {
-  switch (m) {
-    case SmpMessages::kBothWays: return "both_ways";
-    case SmpMessages::kBottomUp: return "bottom_up";
-    case SmpMessages::kTopDown: return "top_down";
-    case SmpMessages::kNone: return "none";
-  }
-  return "?";
-}
-
 using Kind = ConfigField::Kind;
 
 // The shortest text that reads back as exactly v ("0.1", not "0.10000000000000001"): what
@@ -235,12 +225,11 @@ const std::vector<Descriptor>& descriptors() {
       t.push_back({"messages", Kind::kString,
                    "SMP's message passing: both_ways, bottom_up, top_down or none",
                    [](const TrainConfig& c) {
-                     return std::string(messages_name(c.actor.as<SmpConfig>()->messages));
+                     return std::string(to_string(c.actor.as<SmpConfig>()->messages));
                    },
                    [](TrainConfig& c, const std::string& s) -> std::string {
-                     for (SmpMessages m : {SmpMessages::kBothWays, SmpMessages::kBottomUp,
-                                           SmpMessages::kTopDown, SmpMessages::kNone})
-                       if (s == messages_name(m)) {
+                     for (SmpMessages m : kAllSmpMessages)
+                       if (s == to_string(m)) {
                          smp(c).messages = m;
                          return "";
                        }

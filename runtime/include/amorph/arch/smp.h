@@ -12,6 +12,19 @@ namespace amorph {
 
 // The reference's two switches: bu (bottom-up) and td (top-down).
 enum class SmpMessages { kBothWays, kBottomUp, kTopDown, kNone };
+inline constexpr SmpMessages kAllSmpMessages[] = {SmpMessages::kBothWays, SmpMessages::kBottomUp,
+                                                  SmpMessages::kTopDown, SmpMessages::kNone};
+
+// "both_ways", "bottom_up", "top_down", "none": for the CLI, configs and messages.
+inline const char* to_string(SmpMessages m) noexcept {
+  switch (m) {
+    case SmpMessages::kBothWays: return "both_ways";
+    case SmpMessages::kBottomUp: return "bottom_up";
+    case SmpMessages::kTopDown: return "top_down";
+    case SmpMessages::kNone: return "none";
+  }
+  return "?";
+}
 
 // The widths the computation uses (schemas/policy.fbs, SmpConfig): F features per token, A
 // action features, S = F - A, M msg_dim, C max_children, U up_hidden, H1/H2 the MLP bases, O

@@ -15,7 +15,7 @@
 
 #include "amorph/nn/buffer.h"
 #include "amorph/nn/model.h"
-#include "amorph/nn/smp.h"  // LinearParams
+#include "amorph/nn/linear_params.h"
 
 namespace amorph::nn {
 

@@ -20,16 +20,10 @@
 #include <vector>
 
 #include "amorph/nn/buffer.h"
+#include "amorph/nn/linear_params.h"
 #include "amorph/nn/model.h"
 
 namespace amorph::nn {
-
-template <typename T>
-struct LinearParams {
-  T* weight = nullptr;  // (out x in)
-  T* bias = nullptr;    // (out)
-  int in = 0, out = 0;
-};
 
 // The reference's MLPBase: l3(ReLU(l2(ReLU(l1(x))))).
 template <typename T>
