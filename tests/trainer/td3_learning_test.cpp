@@ -54,8 +54,8 @@ TEST(Td3Learning, SmallConfigBeatsRandomOnCheetah3Back) {
 
 // SMP, small preset (both-way messages, msg 16, bases 96-96, lr 3e-4, clip 0.1), the same task
 // and budget. Measured (docs/training.md): seeds 1-7 returned 57, 131, -38, 175, 168, 134, 150
-// (seed 3 learned to run backwards), random actions -0.3; this seed's 175 clears the margin by
-// far.
+// (seed 3 learned to run backwards), random actions -0.3; this seed gave 175, and 161 since the
+// trainer's tanh is Eigen's vectorised one: it clears the margin by far.
 TEST(Td3Learning, SmpSmallConfigBeatsRandomOnCheetah3Back) {
   TrainConfig c = *preset_config("small", "smp");
   c.envs = {"cheetah_3_back"};

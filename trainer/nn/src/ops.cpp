@@ -223,7 +223,9 @@ void relu_backward_inplace(T* d, const T* out, int n) {
 
 template <typename T>
 void tanh_forward(T* out, const T* inp, int n, T scale) {
-  for (int i = 0; i < n; ++i) out[i] = scale * std::tanh(inp[i]);
+  // Eigen's tanh: vectorised (its rational approximation, within a few ulp) for float, the
+  // math library's for double (the gradient checks).
+  ArrayMap<T>(out, n) = scale * ConstArrayMap<T>(inp, n).tanh();
 }
 
 template <typename T>
