@@ -88,5 +88,41 @@ TEST(Td3Learning, SmpSmallConfigBeatsRandomOnCheetah3Back) {
   std::filesystem::remove_all(dir);
 }
 
+// NerveNet, small preset (hidden 64, 2 propagation steps, MLPs 64, lr 3e-4, clip 0.1), the
+// same task and budget. Measured (docs/training.md): seeds 1-3 returned 58, 96 and 55 (5
+// episodes; this seed 80 over the test's 10), random actions -0.3; the margin, 30, is about
+// half the smallest.
+TEST(Td3Learning, NerveNetSmallConfigBeatsRandomOnCheetah3Back) {
+  TrainConfig c = *preset_config("small", "nervenet");
+  c.envs = {"cheetah_3_back"};
+  c.max_episode_steps = 200;
+  c.start_timesteps = 1000;
+  c.seed = 2;
+  const std::string dir = testing::fresh_dir("learning_nervenet");
+  RunOptions opt;
+  opt.out_dir = dir;
+  opt.steps = 3000;
+  opt.threads = 2;
+  opt.checkpoint_every = 0;
+  const RunResult run = run_training(c, opt);
+  ASSERT_EQ(run.end, RunEnd::kFinished) << run.message;
+  LoadResult policy = Policy::load_file(policy_path(dir));
+  ASSERT_TRUE(policy.ok()) << policy.message;
+  ASSERT_NE(policy.policy->config().as<NerveNetConfig>(), nullptr);
+  std::string error;
+  std::optional<sim::Morphology> m = sim::resolve_morphology("cheetah_3_back", &error);
+  ASSERT_TRUE(m) << error;
+  m->rules.max_episode_steps = 200;
+  EvalStats trained, random;
+  const uint64_t seed = 99;
+  ASSERT_TRUE(evaluate_policy(policy.policy, *m, 10, seed, {}, &trained, &error)) << error;
+  ASSERT_TRUE(evaluate(*m, 10, seed, {}, random_actor(seed + 1), &random, &error)) << error;
+  std::printf("nervenet trained %.2f +- %.2f, random %.2f +- %.2f (10 episodes of 200 steps)\n",
+              trained.mean_return(), trained.stderr_return(), random.mean_return(),
+              random.stderr_return());
+  EXPECT_GT(trained.mean_return(), random.mean_return() + 30);
+  std::filesystem::remove_all(dir);
+}
+
 }  // namespace
 }  // namespace amorph::trainer

@@ -441,10 +441,12 @@ TrainConfig nervenet_paper_config() {
 TrainConfig nervenet_small_config() {
   TrainConfig c = nervenet_paper_config();
   c.preset = "small";
+  // Hidden 32 with 3 steps did not learn the learning test's task in 3000 steps (seeds 1-3:
+  // -1, -23, 2); 64 wide with 2 steps did (58, 96, 55): docs/training.md.
   NerveNetConfig& n = nervenet(c);
-  n.hidden_dim = 32;
-  n.propagation_steps = 3;
-  n.mlp_hidden = {32};
+  n.hidden_dim = 64;
+  n.propagation_steps = 2;
+  n.mlp_hidden = {64};
   c.td3.lr = 3e-4;
   return c;
 }

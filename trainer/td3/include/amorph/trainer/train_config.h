@@ -64,7 +64,8 @@ TrainConfig small_config();
 // names. SMP's paper preset is the reference's SMP scripts' (msg 32, MLP bases 400-300, both-way
 // messages, lr 1e-4, no gradient clipping); its small one is narrower (msg 16, 96-96, lr 3e-4,
 // clip 0.1). NerveNet's paper preset is the original's network (hidden 64, 4 propagation steps,
-// MLPs 64-64) with the AMORPHEUS TD3 settings; its small one hidden 32, 3 steps, MLPs 32.
+// MLPs 64-64) with the AMORPHEUS TD3 settings; its small one hidden 64, 2 steps, MLPs 64,
+// lr 3e-4.
 std::optional<TrainConfig> preset_config(const std::string& name,
                                          const std::string& arch = "transformer");
 std::vector<std::string> preset_names();
