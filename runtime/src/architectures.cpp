@@ -121,6 +121,26 @@ ArchitectureTable write_architecture(flatbuffers::FlatBufferBuilder& fbb,
   return std::visit(Visitor{fbb}, config.architecture);
 }
 
+std::string read_graph_kind(fb::GraphKind stored, GraphKind* kind) {
+  switch (stored) {
+    case fb::GraphKind::Morphology: *kind = GraphKind::kMorphology; return "";
+    case fb::GraphKind::Star: *kind = GraphKind::kStar; return "";
+    case fb::GraphKind::Line: *kind = GraphKind::kLine; return "";
+    case fb::GraphKind::Full: *kind = GraphKind::kFull; return "";
+  }
+  return "graph = " + std::to_string(static_cast<int>(stored)) + " is unknown";
+}
+
+fb::GraphKind write_graph_kind(GraphKind kind) {
+  switch (kind) {
+    case GraphKind::kMorphology: return fb::GraphKind::Morphology;
+    case GraphKind::kStar: return fb::GraphKind::Star;
+    case GraphKind::kLine: return fb::GraphKind::Line;
+    case GraphKind::kFull: return fb::GraphKind::Full;
+  }
+  return fb::GraphKind::Morphology;
+}
+
 LinearLayer view_linear(const Policy& policy, const std::string& prefix) {
   const TensorView* weight = policy.find_tensor(prefix + "weight");
   LinearLayer layer;

@@ -90,6 +90,11 @@ static_assert(std::variant_size_v<ArchitectureConfig> == 0 AMORPH_ARCHITECTURES(
               "AMORPH_ARCHITECTURES and ArchitectureConfig must list the same architectures");
 #undef AMORPH_COUNT_ARCHITECTURE
 
+// The schema's GraphKind, read ("" or what is wrong) and written: the graph policies' tables
+// share it.
+std::string read_graph_kind(schema::GraphKind stored, GraphKind* kind);
+schema::GraphKind write_graph_kind(GraphKind kind);
+
 // The schema side, dispatched on the union: "" or what is wrong with the table.
 std::string read_architecture(const schema::NetworkConfig& table, NetworkConfig& config);
 // The union's type and offset for this config (writers).

@@ -41,20 +41,28 @@ inline const char* to_string(GraphKind kind) noexcept {
   return "?";
 }
 
+// Limb i's parent on the tree of this kind: -1 for the torso (i == 0) and on the full graph
+// (no tree); 0 on a star, i - 1 on a line, parents[i] on the morphology (parents may be null
+// for the other kinds).
+inline int parent_on_graph(GraphKind kind, const int* parents, int i) noexcept {
+  if (i == 0) return -1;
+  switch (kind) {
+    case GraphKind::kStar: return 0;
+    case GraphKind::kLine: return i - 1;
+    case GraphKind::kMorphology: return parents[i];
+    case GraphKind::kFull: return -1;
+  }
+  return -1;
+}
+
 // The tree of a tree-shaped kind (morphology, star, line) for n limbs, written to out (n entries;
 // may be parents itself). parents[0] is kept (a flipped root stays flipped, as the reference
 // keeps it). Full is no tree: it copies parents.
 inline void tree_of_kind(GraphKind kind, const int* parents, int n, int* out) noexcept {
   if (n < 1) return;
   out[0] = parents[0];
-  for (int i = 1; i < n; ++i) {
-    switch (kind) {
-      case GraphKind::kStar: out[i] = 0; break;
-      case GraphKind::kLine: out[i] = i - 1; break;
-      case GraphKind::kMorphology:
-      case GraphKind::kFull: out[i] = parents[i]; break;
-    }
-  }
+  for (int i = 1; i < n; ++i)
+    out[i] = kind == GraphKind::kFull ? parents[i] : parent_on_graph(kind, parents, i);
 }
 
 // The most children any limb has in the tree of this kind made from parents (n >= 1): n - 1

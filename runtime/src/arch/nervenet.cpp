@@ -98,13 +98,7 @@ double architecture_flops(const NetworkConfig& c, const NerveNetConfig& n, int l
 
 std::string read_arch_table(const fb::NerveNetConfig& table, NerveNetConfig& n) {
   auto as_int = [](uint32_t v) { return v > 1000000u ? -1 : static_cast<int>(v); };
-  switch (table.graph()) {
-    case fb::GraphKind::Morphology: n.graph = GraphKind::kMorphology; break;
-    case fb::GraphKind::Star: n.graph = GraphKind::kStar; break;
-    case fb::GraphKind::Line: n.graph = GraphKind::kLine; break;
-    case fb::GraphKind::Full: n.graph = GraphKind::kFull; break;
-    default: return "graph = " + std::to_string(static_cast<int>(table.graph())) + " is unknown";
-  }
+  if (std::string why = read_graph_kind(table.graph(), &n.graph); !why.empty()) return why;
   n.hidden_dim = as_int(table.hidden_dim());
   n.propagation_steps = as_int(table.propagation_steps());
   n.mlp_hidden.clear();
@@ -118,13 +112,7 @@ std::string read_arch_table(const fb::NerveNetConfig& table, NerveNetConfig& n) 
 
 flatbuffers::Offset<void> write_arch_table(flatbuffers::FlatBufferBuilder& fbb,
                                            const NerveNetConfig& n) {
-  fb::GraphKind graph = fb::GraphKind::Morphology;
-  switch (n.graph) {
-    case GraphKind::kMorphology: graph = fb::GraphKind::Morphology; break;
-    case GraphKind::kStar: graph = fb::GraphKind::Star; break;
-    case GraphKind::kLine: graph = fb::GraphKind::Line; break;
-    case GraphKind::kFull: graph = fb::GraphKind::Full; break;
-  }
+  const fb::GraphKind graph = write_graph_kind(n.graph);
   std::vector<uint32_t> widths(n.mlp_hidden.begin(), n.mlp_hidden.end());
   const auto widths_offset = fbb.CreateVector(widths);
   return fb::CreateNerveNetConfig(fbb, graph, static_cast<uint32_t>(n.hidden_dim),
@@ -249,15 +237,8 @@ ActStatus NerveNetNetwork::run(const Batch& b, const Workspace& ws, float* out,
       const int t = base + i;
       robot_of[t] = r;
       neighbours[t] = full ? n - 1 : 0;
-      int p = -1;
-      if (!full && i > 0) {
-        switch (n_.graph) {
-          case GraphKind::kStar: p = 0; break;
-          case GraphKind::kLine: p = i - 1; break;
-          case GraphKind::kMorphology:
-          case GraphKind::kFull: p = b.parents[t]; break;  // Session: given when needed
-        }
-      }
+      // Session gave parents where the kind needs them.
+      const int p = parent_on_graph(n_.graph, b.parents ? b.parents + base : nullptr, i);
       parent[t] = p < 0 ? -1 : base + p;
       if (p >= 0) {
         ++neighbours[t];

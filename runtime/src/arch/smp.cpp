@@ -104,13 +104,7 @@ std::string read_arch_table(const fb::SmpConfig& table, SmpConfig& s) {
     default:
       return "messages = " + std::to_string(static_cast<int>(table.messages())) + " is unknown";
   }
-  switch (table.graph()) {
-    case fb::GraphKind::Morphology: s.graph = GraphKind::kMorphology; break;
-    case fb::GraphKind::Star: s.graph = GraphKind::kStar; break;
-    case fb::GraphKind::Line: s.graph = GraphKind::kLine; break;
-    case fb::GraphKind::Full: s.graph = GraphKind::kFull; break;
-    default: return "graph = " + std::to_string(static_cast<int>(table.graph())) + " is unknown";
-  }
+  if (std::string why = read_graph_kind(table.graph(), &s.graph); !why.empty()) return why;
   s.msg_dim = as_int(table.msg_dim());
   s.max_children = as_int(table.max_children());
   s.up_hidden = as_int(table.up_hidden());
@@ -129,13 +123,7 @@ flatbuffers::Offset<void> write_arch_table(flatbuffers::FlatBufferBuilder& fbb,
     case SmpMessages::kTopDown: messages = fb::SmpMessages::TopDown; break;
     case SmpMessages::kNone: messages = fb::SmpMessages::NoMessages; break;
   }
-  fb::GraphKind graph = fb::GraphKind::Morphology;
-  switch (s.graph) {
-    case GraphKind::kMorphology: graph = fb::GraphKind::Morphology; break;
-    case GraphKind::kStar: graph = fb::GraphKind::Star; break;
-    case GraphKind::kLine: graph = fb::GraphKind::Line; break;
-    case GraphKind::kFull: graph = fb::GraphKind::Full; break;
-  }
+  const fb::GraphKind graph = write_graph_kind(s.graph);
   return fb::CreateSmpConfig(fbb, messages, graph, static_cast<uint32_t>(s.msg_dim),
                              static_cast<uint32_t>(s.max_children),
                              static_cast<uint32_t>(s.up_hidden),
@@ -265,15 +253,8 @@ ActStatus SmpNetwork::run(const Batch& b, const Workspace& ws, float* out,
     for (int i = 0; i < limbs; ++i) {
       const int t = base + i;
       children[t] = 0;
-      int parent = -1;  // within the robot
-      if (i > 0) {
-        switch (s_.graph) {
-          case GraphKind::kStar: parent = 0; break;
-          case GraphKind::kLine: parent = i - 1; break;
-          case GraphKind::kMorphology:
-          case GraphKind::kFull: parent = b.parents[t]; break;  // Session: given when needed
-        }
-      }
+      // Within the robot; Session gave parents where the kind needs them.
+      const int parent = parent_on_graph(s_.graph, b.parents ? b.parents + base : nullptr, i);
       parent_row[t] = parent < 0 ? -1 : base + parent;  // a token index until the rows are known
       depth[t] = parent < 0 ? 0 : depth[base + parent] + 1;
       max_depth = std::max(max_depth, depth[t]);

@@ -196,16 +196,7 @@ void nervenet_forward(NerveNetWorkspace<T>& ws, const ModelLayout& layout,
   ws.batch = B;
   ws.limbs = L;
   for (int i = 0; i < L; ++i) {
-    int q = -1;
-    if (i > 0) {
-      switch (cfg.graph) {
-        case GraphKind::kStar: q = 0; break;
-        case GraphKind::kLine: q = i - 1; break;
-        case GraphKind::kMorphology: q = parents[i]; break;
-        case GraphKind::kFull: q = -1; break;
-      }
-    }
-    ws.parent[i] = q;
+    ws.parent[i] = parent_on_graph(cfg.graph, parents, i);
     ws.neighbours[i] = full ? L - 1 : 0;
   }
   if (!full)

@@ -200,15 +200,7 @@ void smp_forward(SmpWorkspace<T>& ws, const ModelLayout& layout, const SmpParams
   std::fill(children.begin(), children.begin() + L, 0);
   int max_depth = 0;
   for (int i = 0; i < L; ++i) {
-    int q = -1;
-    if (i > 0) {
-      switch (s.graph) {
-        case GraphKind::kStar: q = 0; break;
-        case GraphKind::kLine: q = i - 1; break;
-        case GraphKind::kMorphology:
-        case GraphKind::kFull: q = parents[i]; break;
-      }
-    }
+    const int q = parent_on_graph(s.graph, parents, i);
     parent[i] = q;
     depth[i] = q < 0 ? 0 : depth[q] + 1;
     max_depth = std::max(max_depth, depth[i]);
