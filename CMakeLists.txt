@@ -15,6 +15,9 @@ option(AMORPH_FUZZ "Fuzzing build (libFuzzer + ASan + UBSan, clang): target 'fuz
 # The Python module (python/, docs/python.md): AUTO builds it at top level when pybind11 and
 # Python's headers are found (never inside another project); ON requires them.
 set(AMORPH_BUILD_PYTHON AUTO CACHE STRING "Build the Python module amorph: AUTO, ON or OFF")
+# Training over MPI (trainer/mpi/, docs/scale.md): AUTO when an MPI library is found, ON requires
+# one, OFF builds without (then `amorph train` and `amorph experiment` run in one process only).
+set(AMORPH_WITH_MPI AUTO CACHE STRING "Train over MPI ranks (mpirun, srun): AUTO, ON or OFF")
 
 if(PROJECT_IS_TOP_LEVEL AND NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "" FORCE)  # a parent project chooses its own

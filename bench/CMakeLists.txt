@@ -23,4 +23,8 @@ endif()
 if(TARGET amorph_trainer)
   add_executable(td3_vs_torch td3_vs_torch.cpp)
   target_link_libraries(td3_vs_torch PRIVATE amorph_trainer amorph_cli_args)
+  if(TARGET amorph_mpi)  # under mpirun: the iteration split over the ranks
+    target_link_libraries(td3_vs_torch PRIVATE amorph_mpi)
+    target_compile_definitions(td3_vs_torch PRIVATE AMORPH_HAVE_MPI=1)
+  endif()
 endif()

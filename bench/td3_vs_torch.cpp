@@ -15,12 +15,17 @@
 // Method: threads pinned (thread i to the i-th CPU of --cpus), --warmup untimed iterations, then
 // --pairs timed pairs of iterations (an even one with the actor step and an odd one without);
 // each sample is the pair's time / 2, so the median is a per-iteration average over the
-// actor/no-actor cycle. The batches cycle through 4 fixed random ones; the smoothing noise is
+// actor/no-actor cycle.
+// Under mpirun (a build with MPI): the iteration is split over the ranks as `mpirun amorph
+// train` splits it (docs/scale.md), rank r's threads pinned after rank r-1's on --cpus; rank 0
+// prints, adding the ranks, the chunk count, the phases (chunks, exchange, update) and the bytes
+// each rank receives per iteration. The batches cycle through 4 fixed random ones; the smoothing noise is
 // drawn inside the timed region, as the reference draws it.
 #include <time.h>
 
 #include <algorithm>
 #include <cstdio>
+#include <memory>
 #include <optional>
 #include <random>
 #include <string>
@@ -31,6 +36,9 @@
 #include "amorph/clock.h"
 #include "amorph/nn/td3_update.h"
 #include "amorph/trainer/train_config.h"
+#ifdef AMORPH_HAVE_MPI
+#include "amorph/mpi/world.h"
+#endif
 #include "args.h"
 #include "json.h"
 #include "percentiles.h"
@@ -97,7 +105,10 @@ int main(int argc, char** argv) {
                  "mean of one even and one odd iteration); with --json one line with keys\n"
                  "impl, arch, threads, batch, limbs, pairs, median_ms, p90_ms, p99_ms, max_ms,\n"
                  "mean_ms, cpu_ms (CPU time of all threads per iteration), parallel_capacity\n"
-                 "(cores' worth of time the machine gave to that many busy threads just before).");
+                 "(cores' worth of time the machine gave to that many busy threads just before),\n"
+                 "ranks, chunks, chunks_ms, exchange_ms, update_ms (the phases' medians) and\n"
+                 "received_bytes (per rank and iteration). Under mpirun the ranks share each\n"
+                 "iteration as mpirun amorph train does; rank 0 prints.");
   args.option("--threads", "T", "threads (the batch is split across them)", "1");
   args.option("--cpus", "C[,C...]",
               "CPUs to pin thread i to (the i-th, cycling); empty: no pinning", "0,1");
@@ -132,7 +143,20 @@ int main(int argc, char** argv) {
   if (batch < threads || batch > 100000) return args.usage_error("--batch must be in threads..1e5");
   if (limbs < 1 || limbs > 64) return args.usage_error("--limbs must be in 1..64");
   if (pairs < 1 || warmup < 0) return args.usage_error("--pairs must be >= 1, --warmup >= 0");
-  const std::vector<int> cpus(cpus_in.begin(), cpus_in.end());
+  std::unique_ptr<Collective> world;
+#ifdef AMORPH_HAVE_MPI
+  std::string mpi_error;
+  world = amorph::mpi::join_launched_world(&mpi_error);
+  if (!world && amorph::mpi::launched_by_mpi()) {
+    std::fprintf(stderr, "td3_vs_torch: MPI: %s\n", mpi_error.c_str());
+    return 1;
+  }
+#endif
+  const int rank = world ? world->rank() : 0, ranks = world ? world->size() : 1;
+  // Rank r's threads come after rank r-1's on the list.
+  std::vector<int> cpus;
+  for (size_t i = 0; i < cpus_in.size(); ++i)
+    cpus.push_back(static_cast<int>(cpus_in[(rank * threads + i) % cpus_in.size()]));
   if (!cpus.empty() && !amorph::pin_this_thread(cpus[0]))
     std::fprintf(stderr, "td3_vs_torch: warning: could not pin to CPU %d\n", cpus[0]);
 
@@ -152,7 +176,7 @@ int main(int argc, char** argv) {
     }
   }
   Td3Learner learner(actor_config, td3, static_cast<uint64_t>(seed), B, L,
-                     static_cast<int>(threads), cpus);
+                     static_cast<int>(threads), cpus, Td3Parallel{world.get(), 1});
   std::mt19937_64 rng(static_cast<uint64_t>(seed) + 1);
   std::normal_distribution<float> g(0.0f, 1.0f);
   std::vector<Batch> batches(4);
@@ -168,25 +192,39 @@ int main(int argc, char** argv) {
   std::vector<float> noise(N);
   const Td3Config& config = learner.config();
   long long it = 0;
+  Td3Timing phases;  // the pair's sums
   auto iteration = [&] {
     const Batch& b = batches[it % batches.size()];
     draw_smoothing_noise(noise.data(), N, config.policy_noise, config.noise_clip, rng);
-    learner.iteration(Td3Batch{b.state.data(), b.action.data(), b.reward.data(),
-                               b.not_done.data(), b.next_state.data(), noise.data(), B, L,
-                               parents.empty() ? nullptr : parents.data()},
-                      it);
+    const Td3Timing t =
+        learner
+            .iteration(Td3Batch{b.state.data(), b.action.data(), b.reward.data(),
+                                b.not_done.data(), b.next_state.data(), noise.data(), B, L,
+                                parents.empty() ? nullptr : parents.data()},
+                       it)
+            .timing;
+    phases.chunks += t.chunks;
+    phases.exchange += t.exchange;
+    phases.update += t.update;
     ++it;
   };
   for (long long i = 0; i < warmup + (warmup % 2); ++i) iteration();  // end on an even index
   const double capacity = parallel_capacity(static_cast<int>(threads), cpus);
-  std::vector<double> per_iteration_ms;
+  std::vector<double> per_iteration_ms, chunks_ms, exchange_ms, update_ms;
   const double cpu0 = cpu_ms();
   for (long long p = 0; p < pairs; ++p) {
+    phases = Td3Timing{};
     const double t0 = now_ms();
     iteration();
     iteration();
     per_iteration_ms.push_back((now_ms() - t0) / 2);
+    chunks_ms.push_back(phases.chunks * 1e3 / 2);
+    exchange_ms.push_back(phases.exchange * 1e3 / 2);
+    update_ms.push_back(phases.update * 1e3 / 2);
   }
+  if (rank != 0) return 0;
+  const double received_bytes =
+      (learner.exchanged_bytes(1, true) + learner.exchanged_bytes(1, false)) / 2.0;
   const double cpu_per_iteration = (cpu_ms() - cpu0) / (2.0 * pairs);
   const auto stats = percentiles(per_iteration_ms);
   std::vector<double> sorted = per_iteration_ms;
@@ -198,6 +236,8 @@ int main(int argc, char** argv) {
         .field("impl", "amorph")
         .field("arch", arch)
         .field("threads", threads)
+        .field("ranks", ranks)
+        .field("chunks", learner.chunks())
         .field("batch", batch)
         .field("limbs", limbs)
         .field("pairs", pairs)
@@ -208,6 +248,10 @@ int main(int argc, char** argv) {
         .field("mean_ms", stats.mean)
         .field("cpu_ms", cpu_per_iteration)
         .field("parallel_capacity", capacity)
+        .field("chunks_ms", percentiles(chunks_ms).p50)
+        .field("exchange_ms", percentiles(exchange_ms).p50)
+        .field("update_ms", percentiles(update_ms).p50)
+        .field("received_bytes", received_bytes)
         .end_object();
     std::printf("%s\n", j.str().c_str());
   } else {
@@ -216,6 +260,12 @@ int main(int argc, char** argv) {
                 "%lld warm-up); the machine gave %.2f cores' worth of time to %lld busy threads\n",
                 arch.c_str(), B, L, threads, stats.p50, p90, stats.p99, stats.max,
                 cpu_per_iteration, pairs, warmup, capacity, threads);
+    if (world)
+      std::printf("  %d ranks, %d chunks: chunks %.2f ms, exchange %.2f ms, update %.2f ms "
+                  "(medians); each rank receives %.2f MiB per iteration\n",
+                  ranks, learner.chunks(), percentiles(chunks_ms).p50,
+                  percentiles(exchange_ms).p50, percentiles(update_ms).p50,
+                  received_bytes / (1024.0 * 1024.0));
   }
   return 0;
 }

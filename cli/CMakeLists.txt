@@ -53,6 +53,12 @@ if(TARGET amorph_trainer)
   target_sources(amorph PRIVATE cmd_train.cpp cmd_eval.cpp cmd_curves.cpp)
   target_link_libraries(amorph PRIVATE amorph_trainer)
   target_compile_definitions(amorph PRIVATE AMORPH_HAVE_TRAINER=1)
+  target_link_libraries(amorph PRIVATE amorph_mpi_launcher)
+endif()
+# trainer/mpi: `mpirun -n K amorph train` and `amorph experiment` over MPI ranks.
+if(TARGET amorph_mpi)
+  target_link_libraries(amorph PRIVATE amorph_mpi)
+  target_compile_definitions(amorph PRIVATE AMORPH_HAVE_MPI=1)
 endif()
 
 # Man pages and bash completion, generated from the help text after each link (tools/cli_docs.py):

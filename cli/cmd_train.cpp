@@ -9,12 +9,17 @@
 #include <cstdlib>
 #include <cstring>
 #include <fstream>
+#include <memory>
 #include <optional>
 #include <sstream>
 #include <thread>
 
+#include "amorph/mpi/launcher.h"
 #include "amorph/sim/morphology.h"
 #include "amorph/trainer/run.h"
+#ifdef AMORPH_HAVE_MPI
+#include "amorph/mpi/world.h"
+#endif
 #include "args.h"
 #include "commands.h"
 #include "json.h"
@@ -110,13 +115,19 @@ int run_train(int argc, char** argv) {
       "--resume continues DIR's run from its checkpoint, with its configuration (options given\n"
       "must agree with it) and its --threads, --checkpoint-every, --eval-every and\n"
       "--eval-episodes unless given again; N steps straight and N/2 + --resume to N give the\n"
-      "same weights bit for bit with the same --threads. docs/training.md explains every option.");
+      "same weights bit for bit with the same --threads. docs/training.md explains every option.\n"
+      "Under mpirun -n K or srun (a build with MPI) the K processes train one run together, each\n"
+      "TD3 step split over them; rank 0 writes DIR. docs/scale.md: what is split, which bits are\n"
+      "promised, --morphologies-per-step for more ranks than the batch can feed.");
   args.option("--suite", "NAME", "train on a suite's training morphologies (amorph morphologies)");
   args.option("--envs", "A,B,...", "train on these morphologies (';' apart if names hold commas)");
   args.option("--steps", "N", "total env steps to reach (the reference's max_timesteps)", "", true);
   args.option("--out", "DIR", "output directory", "", true);
   args.option("--config", "paper|small", "network and learning-rate preset", "paper");
-  args.option("--threads", "T", "learner threads (the batch is split over them)", "2");
+  args.option("--threads", "T",
+              "learner threads (the batch is split over them; under mpirun: the host's cores "
+              "shared by its ranks)",
+              "2");
   args.flag("--resume", "continue the run in DIR from its checkpoint");
   args.option("--checkpoint-every", "K", "steps between checkpoints (0: only at exit)", "50000");
   args.option("--eval-every", "K", "deterministic evaluation every K steps (0: never)", "0");
@@ -125,6 +136,15 @@ int run_train(int argc, char** argv) {
   args.option("--progress-seconds", "S", "progress line interval inside long update phases",
               "30");
   args.flag("--quiet", "no progress lines");
+  // Upper bounds far beyond any real run: they catch typos and overflows, not choices.
+  constexpr double kMaxThreads = 256, kMaxCount = 1e15, kMaxEpisodes = 1e5, kDayMinutes = 1440;
+  args.range("--steps", 1, kMaxCount);
+  args.range("--threads", 1, kMaxThreads);
+  args.range("--checkpoint-every", 0, kMaxCount);
+  args.range("--eval-every", 0, kMaxCount);
+  args.range("--eval-episodes", 1, kMaxEpisodes);
+  args.range("--max-minutes", 0, 1e3 * kDayMinutes);
+  args.range("--progress-seconds", 0, kDayMinutes * 60);
   const std::vector<trainer::ConfigField> fields = trainer::all_config_fields();
   for (const trainer::ConfigField& f : fields) {
     if (!f.settable) continue;
@@ -142,18 +162,19 @@ int run_train(int argc, char** argv) {
     return stored_run_option(stored_json, key).value_or(given);
   };
   const long long steps = args.integer("--steps");
-  const long long threads = schedule("--threads", "threads");
+  long long threads = schedule("--threads", "threads");
+  // Several ranks on one host (mpirun -n K): by default they share its cores.
+  if (const char* local = std::getenv("OMPI_COMM_WORLD_LOCAL_SIZE");
+      local && !args.has("--threads") && !stored_run_option(stored_json, "threads"))
+    threads = std::max(1L, static_cast<long>(std::thread::hardware_concurrency()) /
+                               std::max(1L, std::strtol(local, nullptr, 10)));
   const long long checkpoint_every = schedule("--checkpoint-every", "checkpoint_every");
   const long long eval_every = schedule("--eval-every", "eval_every");
   const long long eval_episodes = schedule("--eval-episodes", "eval_episodes");
   const double max_minutes = args.number("--max-minutes");
   const double progress_seconds = args.number("--progress-seconds");
   if (args.failed()) return 2;
-  if (steps < 1) return args.usage_error("--steps must be >= 1");
-  if (threads < 1 || threads > 256) return args.usage_error("--threads must be in 1..256");
-  if (checkpoint_every < 0 || eval_every < 0 || eval_episodes < 1 || max_minutes < 0)
-    return args.usage_error("--checkpoint-every, --eval-every, --max-minutes must be >= 0 and "
-                            "--eval-episodes >= 1");
+  // The ranges above check what is given; a resumed run's stored values were checked then.
   if (args.has("--suite") && args.has("--envs"))
     return args.usage_error("give one of --suite and --envs, not both");
 
@@ -257,6 +278,23 @@ int run_train(int argc, char** argv) {
     return trainer::write_file_atomic(out + "/config.json", j.str() + "\n", why);
   };
 
+#ifdef AMORPH_HAVE_MPI
+  // Under mpirun or srun: one run over all ranks (docs/scale.md); alone otherwise.
+  std::unique_ptr<nn::Collective> world = mpi::join_launched_world(&error);
+  if (!world && mpi::launched_by_mpi()) {
+    std::fprintf(stderr, "amorph train: MPI: %s\n", error.c_str());
+    return 1;
+  }
+  opt.group = world.get();
+  if (world && world->rank() != 0) opt.on_start = nullptr;  // rank 0 writes config.json
+#else
+  if (mpi::launched_by_mpi()) {
+    std::fprintf(stderr,
+                 "amorph train: started by an MPI launcher, but this build has no MPI "
+                 "(configure with -DAMORPH_WITH_MPI=ON); every rank would train alone\n");
+    return 2;
+  }
+#endif
   struct sigaction sa {};
   sa.sa_handler = on_signal;
   sigemptyset(&sa.sa_mask);
@@ -265,24 +303,27 @@ int run_train(int argc, char** argv) {
   const trainer::RunResult r = trainer::run_training(config, opt);
   signal(SIGINT, SIG_DFL);
   signal(SIGTERM, SIG_DFL);
-  if (r.end == trainer::RunEnd::kFailed) {
-    std::fprintf(stderr, "amorph train: %s\n", r.message.c_str());
+  // Each rank names itself in its errors; rank 0 alone reports how the run went.
+  const std::string who = opt.group ? "amorph train (rank " + std::to_string(opt.group->rank()) +
+                                          "/" + std::to_string(opt.group->size()) + ")"
+                                    : "amorph train";
+  if (r.end == trainer::RunEnd::kFailed || r.end == trainer::RunEnd::kDiverged) {
+    std::fprintf(stderr, "%s: %s\n", who.c_str(), r.message.c_str());
     return 1;
   }
-  if (r.end == trainer::RunEnd::kDiverged) {
-    std::fprintf(stderr, "amorph train: %s\n", r.message.c_str());
-    return 1;
-  }
-  std::fprintf(stderr,
+  if (!opt.group || opt.group->rank() == 0)
+    std::fprintf(stderr,
                "amorph train: %s at step %lld (%lld rounds, %lld updates); this run: %lld steps "
-               "and %lld updates in %.1f s (%.1f env steps/s, %.1f updates/s)\n",
+               "and %lld updates in %.1f s (%.1f env steps/s, %.1f updates/s; collection "
+               "%.1f%% of the time)\n",
                to_string(r.end), static_cast<long long>(r.counters.total_steps),
                static_cast<long long>(r.counters.rounds),
                static_cast<long long>(r.counters.updates),
                static_cast<long long>(r.steps_this_run),
                static_cast<long long>(r.updates_this_run), r.seconds,
                r.steps_this_run / std::max(r.seconds, 1e-9),
-               r.updates_this_run / std::max(r.seconds, 1e-9));
+               r.updates_this_run / std::max(r.seconds, 1e-9),
+               100.0 * r.collect_seconds / std::max(r.seconds, 1e-9));
   return r.end == trainer::RunEnd::kInterrupted ? 130 : 0;
 }
 

@@ -6,7 +6,9 @@ set -euo pipefail
 build_pkgs=(cmake ninja-build g++ pkg-config libmujoco-dev libeigen3-dev liblcm-dev liblcm-bin libsodium-dev
             libflatbuffers-dev flatbuffers-compiler flatbuffers-compiler-dev libcli11-dev
             libgtest-dev libgmock-dev libbenchmark-dev iproute2 util-linux
-            pybind11-dev python3-dev python3-numpy)
+            pybind11-dev python3-dev python3-numpy libopenmpi-dev openmpi-bin)
+# libopenmpi-dev, openmpi-bin: training over MPI ranks (mpirun -n K amorph train; docs/scale.md);
+# the build goes without them when they are missing (AMORPH_WITH_MPI=AUTO).
 # liblcm-java: lcm.jar, against which the build compiles amorph_lcm_types.jar (for lcm-spy) and
 # which lcm_types_test runs it with.
 test_pkgs=(python3-torch python3-flatbuffers libopenblas0-pthread groff-base

@@ -10,7 +10,10 @@
 #      real-time code under the sanitizer: the runtime's (Session::act, every kernel set), the
 #      policy node's inference step and the MuJoCo env's step (labels runtime, realtime);
 #   5. builds build-fuzz/ (clang-22, libFuzzer, ASan, UBSan) and runs each fuzz target for
-#      AMORPH_FUZZ_SECONDS (default 20) from its seeds (tools/fuzz.sh).
+#      AMORPH_FUZZ_SECONDS (default 20) from its seeds (tools/fuzz.sh);
+#   6. builds build-nompi/ (-DAMORPH_WITH_MPI=OFF; the CLI without LCM) and checks that
+#      `amorph train` trains alone there and refuses to run under an MPI launcher (build/ has MPI
+#      and its tests run mpirun; AMORPH_NOMPI_TEST=0 skips this).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 jobs=$(nproc 2>/dev/null || echo 2)
@@ -28,4 +31,23 @@ cmake --build build-rtsan -j "$jobs" --target tests_runtime tests_realtime
 (cd build-rtsan && ctest --output-on-failure -j "$jobs" -L "runtime|realtime" --timeout 900)
 echo "== fuzzers (libFuzzer + ASan + UBSan): policy files, MJCF text, tokens, LCM messages =="
 tools/fuzz.sh "${AMORPH_FUZZ_SECONDS:-20}"
+if [[ "${AMORPH_NOMPI_TEST:-1}" != 0 ]]; then
+  echo "== a build without MPI: amorph train alone, and refused under a launcher =="
+  cmake -S . -B build-nompi -G Ninja -DCMAKE_BUILD_TYPE=Release -DAMORPH_WITH_MPI=OFF \
+    -DAMORPH_BUILD_LCM=OFF -DAMORPH_BUILD_TESTS=OFF -DAMORPH_BUILD_BENCH=OFF \
+    -DAMORPH_BUILD_PYTHON=OFF >/dev/null
+  cmake --build build-nompi -j "$jobs" --target amorph
+  out=$(mktemp -d)
+  tiny=(--envs walker_2_main --config small --d-model 16 --layers 1 --ff-dim 16 --batch-size 8
+        --start-timesteps 25 --max-episode-steps 30 --steps 100 --threads 1 --quiet)
+  build-nompi/cli/amorph train "${tiny[@]}" --out "$out/alone"
+  set +e
+  OMPI_COMM_WORLD_SIZE=2 build-nompi/cli/amorph train "${tiny[@]}" --out "$out/launched" 2>"$out/err"
+  status=$?
+  set -e
+  if [[ $status != 2 ]] || ! grep -q "has no MPI" "$out/err"; then
+    echo "a build without MPI ran under a launcher (status $status): $(cat "$out/err")"; exit 1
+  fi
+  rm -rf "$out"
+fi
 echo "all tests passed"

@@ -59,3 +59,26 @@ add_library(amorph_trainer STATIC
   td3/src/trainer.cpp)
 target_include_directories(amorph_trainer PUBLIC td3/include)
 target_link_libraries(amorph_trainer PUBLIC amorph_nn amorph_sim)
+
+# trainer/mpi: amorph_mpi, the MPI world as the learner's nn::Collective (amorph/mpi/world.h), so
+# that `mpirun -n K amorph train` splits each TD3 iteration over K processes (docs/scale.md). Only
+# this library includes mpi.h; everything else sees the abstract Collective.
+add_library(amorph_mpi_launcher INTERFACE)  # launcher.h: header-only, no MPI
+target_include_directories(amorph_mpi_launcher INTERFACE mpi/include)
+if(NOT AMORPH_WITH_MPI STREQUAL "OFF")
+  # The C API through the C++ compiler; the deprecated C++ bindings (libmpi_cxx) are not used.
+  set(MPI_CXX_SKIP_MPICXX ON)
+  if(AMORPH_WITH_MPI STREQUAL "ON")
+    find_package(MPI REQUIRED COMPONENTS CXX)
+  else()
+    find_package(MPI QUIET COMPONENTS CXX)
+  endif()
+  if(MPI_CXX_FOUND)
+    add_library(amorph_mpi STATIC mpi/src/world.cpp)
+    target_include_directories(amorph_mpi PUBLIC mpi/include)
+    target_link_libraries(amorph_mpi PUBLIC amorph_nn amorph_mpi_launcher PRIVATE MPI::MPI_CXX)
+    message(STATUS "amorph: training over MPI (MPI ${MPI_CXX_VERSION})")
+  else()
+    message(STATUS "amorph: no MPI found; training runs in one process (AMORPH_WITH_MPI=ON requires it)")
+  endif()
+endif()

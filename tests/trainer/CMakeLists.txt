@@ -42,3 +42,11 @@ if(TARGET amorph_trainer)
               LIBS amorph_trainer)
   amorph_test(trainer_td3_config_test LABEL trainer SOURCES td3_config_test.cpp LIBS amorph_trainer)
 endif()
+
+# `mpirun -n 2 amorph train` against one process (trainer/mpi, docs/scale.md): built with MPI.
+if(TARGET amorph_mpi AND MPIEXEC_EXECUTABLE)
+  amorph_test(trainer_mpi_test LABEL trainer SOURCES mpi_test.cpp LIBS amorph_trainer)
+  target_compile_definitions(trainer_mpi_test PRIVATE AMORPH_BINARY="$<TARGET_FILE:amorph>"
+                                                      MPIRUN_BINARY="${MPIEXEC_EXECUTABLE}")
+  add_dependencies(trainer_mpi_test amorph)
+endif()

@@ -131,6 +131,35 @@ TEST(Td3Learner, ThreadCountsGiveTheSameBits) {
   EXPECT_TRUE(all_close(c.critic_target.data(), a.critic_target.data(), a.critic.size(), 2e-7));
 }
 
+// Several batches per step (the large-batch mode): the loss is the mean of the batches' TD3
+// losses. Against single-batch learners: two copies of one batch step as that batch does (to
+// rounding: the sums run over twice the chunks), and two batches of different bodies start
+// from the mean of their losses.
+TEST(Td3Learner, SeveralBatchesPerStepAverageTheirLosses) {
+  Td3Learner single(small_actor(), {}, 11, 40, 5, 2), wide(small_actor(), {}, 11, 40, 5, 2, {},
+                                                          Td3Parallel{nullptr, 2});
+  EXPECT_EQ(wide.batches_per_step(), 2);
+  for (int it = 0; it < 4; ++it) {
+    BatchData d = make_batch(40, 4, 300 + it);
+    const Td3Batch twice[] = {d.batch, d.batch};
+    const Td3Report r1 = single.iteration(d.batch, it), r2 = wide.iteration(twice, 2, it);
+    EXPECT_NEAR(r2.critic_loss, r1.critic_loss, 1e-6 * r1.critic_loss);
+    EXPECT_NEAR(r2.actor_loss, r1.actor_loss, 1e-6 * std::abs(r1.actor_loss) + 1e-9);
+  }
+  const Td3Networks &a = single.networks(), &b = wide.networks();
+  EXPECT_TRUE(all_close(b.actor.data(), a.actor.data(), a.actor.size(), 2e-6));
+  EXPECT_TRUE(all_close(b.critic.data(), a.critic.data(), a.critic.size(), 2e-6));
+
+  BatchData three = make_batch(40, 3, 400), five = make_batch(40, 5, 401);
+  Td3Learner on_three(small_actor(), {}, 12, 40, 5, 1), on_five(small_actor(), {}, 12, 40, 5, 1),
+      on_both(small_actor(), {}, 12, 40, 5, 1, {}, Td3Parallel{nullptr, 2});
+  const Td3Batch both[] = {three.batch, five.batch};
+  const double l3 = on_three.iteration(three.batch, 0).critic_loss;
+  const double l5 = on_five.iteration(five.batch, 0).critic_loss;
+  EXPECT_NEAR(on_both.iteration(both, 2, 0).critic_loss, (l3 + l5) / 2, 1e-6 * (l3 + l5));
+  EXPECT_THROW(on_three.iteration(both, 2, 1), std::invalid_argument);  // takes 1 per step
+}
+
 TEST(Td3Learner, ActorAndTargetsUpdateEveryPolicyFreqIterations) {
   Td3Learner learner(small_actor(), {}, 7, 8, 5, 2);
   Td3Networks& n = learner.networks();

@@ -84,14 +84,22 @@ RunResult run_training(const TrainConfig& config, const RunOptions& opt) {
     res.seconds = since(t0);
     return res;
   };
+  // Rank 0 writes the run's files, evaluates and speaks; the others compute alongside.
+  nn::Collective* group = opt.group;
+  const bool writer = !group || group->rank() == 0;
   auto say = [&](const std::string& line) {
-    if (opt.progress) opt.progress(line);
+    if (opt.progress && writer) opt.progress(line);
   };
+  // After a step only the writer could fail at: every rank learns whether it did.
+  auto all_ok = [&](bool ok) { return group ? group->max(ok ? 0 : 1) == 0 : ok; };
+  const std::string writer_failed = "rank 0 could not write the run's files (its output says why)";
   if (opt.out_dir.empty()) return fail(TrainError::kBadConfig, "no output directory");
   if (opt.steps < 1) return fail(TrainError::kBadConfig, "steps must be >= 1");
   std::error_code ec;
-  std::filesystem::create_directories(opt.out_dir, ec);
-  if (ec) return fail(TrainError::kIo, "cannot create " + opt.out_dir + ": " + ec.message());
+  if (writer) std::filesystem::create_directories(opt.out_dir, ec);
+  if (!all_ok(!ec))
+    return fail(TrainError::kIo, writer ? "cannot create " + opt.out_dir + ": " + ec.message()
+                                        : writer_failed);
   const std::string ckpt = checkpoint_path(opt.out_dir);
   // What an earlier run killed mid-write left (a checkpoint's can be close to a gigabyte).
   std::vector<std::string> run_files;
@@ -99,21 +107,23 @@ RunResult run_training(const TrainConfig& config, const RunOptions& opt) {
        {ckpt, policy_path(opt.out_dir), best_policy_path(opt.out_dir), metrics_path(opt.out_dir),
         eval_path(opt.out_dir), curve_path(opt.out_dir), opt.out_dir + "/config.json"})
     run_files.push_back(std::filesystem::path(path).filename().string());
-  if (const int stale = io::remove_stale_temporaries(opt.out_dir, run_files); stale > 0)
+  if (const int stale = writer ? io::remove_stale_temporaries(opt.out_dir, run_files) : 0;
+      stale > 0)
     say("[train] removed " + std::to_string(stale) + " stale temporary file" +
         (stale == 1 ? "" : "s") + " left by a killed run");
 
   TrainerResult made;
   if (opt.resume) {
-    made = Trainer::load(ckpt, config, opt.threads);
+    made = Trainer::load(ckpt, config, opt.threads, group);
     if (made.error == TrainError::kNoCheckpoint)
       made.message = "--resume: there is no checkpoint to continue (" + made.message + ")";
   } else {
-    if (std::filesystem::exists(ckpt))
+    const bool taken = writer && std::filesystem::exists(ckpt);
+    if (!all_ok(!taken))
       return fail(TrainError::kBadConfig,
                   opt.out_dir + " already holds a run (" + ckpt +
                       "); pass --resume to continue it, or choose another output directory");
-    made = Trainer::create(config, opt.threads);
+    made = Trainer::create(config, opt.threads, group);
   }
   if (!made.ok()) return fail(made.error, made.message);
   Trainer& trainer = *made.trainer;
@@ -121,10 +131,12 @@ RunResult run_training(const TrainConfig& config, const RunOptions& opt) {
   std::string error;
   MetricsLog metrics;
   EvalLog evals;
-  if (!metrics.open(metrics_path(opt.out_dir), opt.resume, trainer.counters().rounds, &error) ||
-      !evals.open(eval_path(opt.out_dir), opt.resume, trainer.counters().rounds, &error))
-    return fail(TrainError::kIo, error);
-  if (opt.on_start && !opt.on_start(trainer, &error)) return fail(TrainError::kIo, error);
+  const bool opened =
+      !writer ||
+      (metrics.open(metrics_path(opt.out_dir), opt.resume, trainer.counters().rounds, &error) &&
+       evals.open(eval_path(opt.out_dir), opt.resume, trainer.counters().rounds, &error) &&
+       (!opt.on_start || opt.on_start(trainer, &error)));
+  if (!all_ok(opened)) return fail(TrainError::kIo, writer ? error : writer_failed);
 
   const Counters start = trainer.counters();
   const int n = trainer.num_envs();
@@ -135,6 +147,8 @@ RunResult run_training(const TrainConfig& config, const RunOptions& opt) {
   // picture first, then the state (a crash between them leaves the previous state, which the
   // metrics rows after it are trimmed back to on resume).
   auto write_outputs = [&](bool with_state) -> bool {
+    if (with_state) trainer.gather_for_save();  // every rank: the optimiser's moments
+    if (!writer) return true;
     const std::vector<uint8_t> policy = trainer.export_actor(utc_now(), opt.program_version);
     const std::string svg = learning_curve_svg(metrics.rows(), &evals.rows(), title);
     if (!write_policy_file(policy_path(opt.out_dir), policy, &error) ||
@@ -211,6 +225,7 @@ RunResult run_training(const TrainConfig& config, const RunOptions& opt) {
       best_eval = std::max(best_eval, p.mean_return);
 
   auto evaluate_all = [&]() -> bool {
+    if (!writer) return true;
     const std::vector<uint8_t> bytes = trainer.export_actor(utc_now(), opt.program_version);
     LoadResult loaded = Policy::load_buffer(bytes.data(), bytes.size());
     if (!loaded.ok()) {
@@ -251,7 +266,10 @@ RunResult run_training(const TrainConfig& config, const RunOptions& opt) {
   say(std::string("[train] ") + (opt.resume ? "resumed" : "started") + ": " +
       std::to_string(n) + " envs, " + std::to_string(trainer.counters().total_steps) +
       " steps done, target " + std::to_string(opt.steps) + ", " +
-      std::to_string(trainer.threads()) + " threads");
+      std::to_string(trainer.threads()) + " threads" +
+      (group ? " x " + std::to_string(group->size()) + " ranks (" +
+                   std::to_string(trainer.learner().chunks()) + " chunks)"
+             : ""));
 
   for (;;) {
     if (!trainer.inside_round() && trainer.counters().total_steps >= opt.steps) {
@@ -268,7 +286,13 @@ RunResult run_training(const TrainConfig& config, const RunOptions& opt) {
       res.seconds = since(t0);
       return res;
     }
-    if (out == Trainer::Outcome::kStopped) break;
+    if (out == Trainer::Outcome::kStopped) {
+      // Stopped because some rank asked: every rank reports the same reason (an interrupt
+      // over a time limit).
+      if (group)
+        stop_reason = static_cast<RunEnd>(group->max(static_cast<int>(stop_reason)));
+      break;
+    }
     // A round is done: its metrics, then whatever is due.
     const RoundStats& r = trainer.last_round();
     std::vector<MetricsRow> rows;
@@ -279,26 +303,29 @@ RunResult run_training(const TrainConfig& config, const RunOptions& opt) {
                                 e.critic_loss(), e.actor_loss(), e.updates, r.random_phase,
                                 trainer.train_seconds()});
     }
-    if (!metrics.append(rows, &error)) return fail(TrainError::kIo, error);
+    if (!all_ok(!writer || metrics.append(rows, &error)))
+      return fail(TrainError::kIo, writer ? error : writer_failed);
     last_progress = Clock::now();
     progress_line("done");
     const int64_t total = trainer.counters().total_steps;
     if (opt.eval_every > 0 && total / opt.eval_every > last_eval) {
       last_eval = total / opt.eval_every;
-      if (!evaluate_all()) return fail(TrainError::kIo, error);
+      if (!all_ok(evaluate_all())) return fail(TrainError::kIo, writer ? error : writer_failed);
     }
     if (opt.checkpoint_every > 0 && total - last_checkpoint >= opt.checkpoint_every) {
-      if (!write_outputs(true)) return fail(TrainError::kIo, error);
+      if (!all_ok(write_outputs(true)))
+        return fail(TrainError::kIo, writer ? error : writer_failed);
       last_checkpoint = total;
       say("[train] checkpoint at step " + std::to_string(total) + " in " + opt.out_dir);
     }
   }
-  if (!write_outputs(true)) return fail(TrainError::kIo, error);
+  if (!all_ok(write_outputs(true))) return fail(TrainError::kIo, writer ? error : writer_failed);
   res.end = stop_reason;
   res.counters = trainer.counters();
   res.seconds = since(t0);
   res.steps_this_run = res.counters.total_steps - start.total_steps;
   res.updates_this_run = res.counters.updates - start.updates;
+  res.collect_seconds = trainer.collect_seconds();
   say("[train] " + std::string(to_string(stop_reason)) + " at step " +
       std::to_string(res.counters.total_steps) + (trainer.inside_round() ? " (inside round " +
       std::to_string(trainer.last_round().round) + ")" : "") + "; checkpoint " + ckpt);

@@ -329,6 +329,10 @@ const std::vector<Descriptor>& descriptors() {
                                 1000000));
     t.push_back(int_field("batch_size", "transitions per TD3 iteration",
                           &TrainConfig::batch_size, 1, 1000000));
+    t.push_back(int_field("morphologies_per_step",
+                          "batches of this many morphologies per TD3 step, gradients averaged "
+                          "(1: the reference)",
+                          &TrainConfig::morphologies_per_step, 1, nn::kMaxBatchesPerStep));
     t.push_back(nested_real("expl_noise", "exploration noise std per limb",
                             [](TrainConfig& c) -> double& { return c.expl_noise; }, 0, kHuge));
     t.push_back(int_field("start_timesteps", "random phase: total steps < this x number of envs",

@@ -102,24 +102,42 @@ uint64_t derive_seed(uint64_t seed, uint64_t stream) {
 
 Trainer::~Trainer() = default;
 
-TrainerResult Trainer::create(const TrainConfig& config, int threads) {
+namespace {
+// With a group, a start succeeds only where it succeeded on every rank: a rank that went on
+// alone would wait for the others forever. The failing rank keeps its own message.
+void agree_on_start(nn::Collective* group, TrainerResult& r) {
+  if (!group) return;
+  const int failed = group->max(r.error != TrainError::kNone ? group->rank() + 1 : 0);
+  if (failed == 0 || r.error != TrainError::kNone) return;
+  r.error = TrainError::kBadConfig;
+  r.message = "rank " + std::to_string(failed - 1) + " of " + std::to_string(group->size()) +
+              " could not start (its own output says why)";
+}
+}  // namespace
+
+TrainerResult Trainer::create(const TrainConfig& config, int threads, nn::Collective* group) {
   TrainerResult r;
   std::unique_ptr<Trainer> t(new Trainer());
-  r.error = t->init(config, threads, &r.message);
+  r.error = t->init(config, threads, group, &r.message);
+  agree_on_start(group, r);
   if (r.error == TrainError::kNone) r.trainer = std::move(t);
   return r;
 }
 
-TrainerResult Trainer::load(const std::string& path, const TrainConfig& config, int threads) {
+TrainerResult Trainer::load(const std::string& path, const TrainConfig& config, int threads,
+                            nn::Collective* group) {
   TrainerResult r;
   std::unique_ptr<Trainer> t(new Trainer());
-  r.error = t->init(config, threads, &r.message);
+  r.error = t->init(config, threads, group, &r.message);
   if (r.error == TrainError::kNone) r.error = t->read_state(path, &r.message);
+  agree_on_start(group, r);
   if (r.error == TrainError::kNone) r.trainer = std::move(t);
   return r;
 }
 
-TrainError Trainer::init(const TrainConfig& config, int threads, std::string* error) {
+TrainError Trainer::init(const TrainConfig& config, int threads, nn::Collective* group,
+                         std::string* error) {
+  group_ = group;
   config_ = config;
   std::sort(config_.envs.begin(), config_.envs.end());
   for (size_t i = 1; i < config_.envs.size(); ++i)
@@ -185,9 +203,10 @@ TrainError Trainer::init(const TrainConfig& config, int threads, std::string* er
   for (int i = 0; i < n; ++i)
     buffers_.push_back(std::make_unique<ReplayBuffer>(envs_[i]->limbs(), features_, capacity));
   try {
-    learner_ = std::make_unique<nn::Td3Learner>(config_.actor, config_.td3,
-                                                derive_seed(config_.seed, kNetworks),
-                                                config_.batch_size, max_limbs_, threads);
+    learner_ = std::make_unique<nn::Td3Learner>(
+        config_.actor, config_.td3, derive_seed(config_.seed, kNetworks), config_.batch_size,
+        max_limbs_, threads, std::vector<int>{},
+        nn::Td3Parallel{group, config_.morphologies_per_step});
     actor_ws_ = learner_->networks().actor_model->workspace(1, max_limbs_);
   } catch (const std::exception& e) {
     *error = e.what();
@@ -201,7 +220,10 @@ TrainError Trainer::init(const TrainConfig& config, int threads, std::string* er
   next_obs_.assign(static_cast<size_t>(max_limbs_) * features_, 0);
   final_obs_.assign(next_obs_.size(), 0);
   actions_.assign(max_limbs_, 0);
-  noise_.assign(static_cast<size_t>(config_.batch_size) * max_limbs_, 0);
+  const int per_step = config_.morphologies_per_step;
+  batches_.resize(per_step);
+  noise_.assign(per_step, std::vector<float>(static_cast<size_t>(config_.batch_size) * max_limbs_));
+  step_batches_.resize(per_step);
   return TrainError::kNone;
 }
 
@@ -323,48 +345,64 @@ Trainer::Outcome Trainer::advance(const std::function<bool()>& should_stop) {
   } add_time{train_seconds_, t0};
 
   if (phase_ == Phase::kBetweenRounds) {
-    if (!collect()) return Outcome::kDiverged;
+    const bool collected = collect();
+    collect_seconds_ += seconds_since(t0);
+    if (!collected) return Outcome::kDiverged;
     phase_ = Phase::kUpdating;
     update_env_ = 0;
     update_it_ = 0;
   }
   const nn::Td3Config& td3 = config_.td3;
   const int B = config_.batch_size;
-  for (; update_env_ < num_envs(); ++update_env_, update_it_ = 0) {
-    const ReplayBuffer& buf = *buffers_[update_env_];
-    EnvRoundStats& st = round_.envs[update_env_];
-    const int L = buf.limbs();
+  const int per_step = config_.morphologies_per_step;
+  // A stop any rank asks for is every rank's (each must make the same learner calls).
+  auto stop_now = [&] {
+    const bool stop = should_stop && should_stop();
+    return group_ ? group_->max(stop ? 1 : 0) != 0 : stop;
+  };
+  // The envs in groups of per_step (sorted order); update_env_ is the group's first.
+  for (; update_env_ < num_envs(); update_env_ += per_step, update_it_ = 0) {
+    const int count = std::min(per_step, num_envs() - update_env_);
     for (; update_it_ < round_.per_morph_iter; ++update_it_) {
-      if (should_stop && should_stop()) return Outcome::kStopped;
-      buf.sample(batch_, B, sample_rng_);
-      nn::draw_smoothing_noise(noise_.data(), B * L, td3.policy_noise, td3.noise_clip,
-                               smoothing_rng_);
-      const nn::Td3Batch b{batch_.state.data(),
-                           batch_.action.data(),
-                           batch_.reward.data(),
-                           batch_.not_done.data(),
-                           batch_.next_state.data(),
-                           noise_.data(),
-                           B,
-                           L,
-                           envs_[update_env_]->parents().data()};
+      if (stop_now()) return Outcome::kStopped;
+      for (int m = 0; m < count; ++m) {
+        const int e = update_env_ + m;
+        const ReplayBuffer& buf = *buffers_[e];
+        const int L = buf.limbs();
+        buf.sample(batches_[m], B, sample_rng_);
+        nn::draw_smoothing_noise(noise_[m].data(), B * L, td3.policy_noise, td3.noise_clip,
+                                 smoothing_rng_);
+        step_batches_[m] = nn::Td3Batch{batches_[m].state.data(),
+                                        batches_[m].action.data(),
+                                        batches_[m].reward.data(),
+                                        batches_[m].not_done.data(),
+                                        batches_[m].next_state.data(),
+                                        noise_[m].data(),
+                                        B,
+                                        L,
+                                        envs_[e]->parents().data()};
+      }
       nn::Td3Report rep;
       try {
-        rep = learner_->iteration(b, update_it_);
+        rep = learner_->iteration(step_batches_.data(), count, update_it_);
       } catch (const std::invalid_argument& e) {
         // The learner checks batches for non-finite values before changing anything.
         diverged_ = true;
-        divergence_ = "the learner refused a batch of " + config_.envs[update_env_] + ": " +
-                      e.what();
+        std::string names = config_.envs[update_env_];
+        for (int m = 1; m < count; ++m) names += ", " + config_.envs[update_env_ + m];
+        divergence_ = "the learner refused a batch of " + names + ": " + e.what();
         return Outcome::kDiverged;
       }
       if (rep.status != nn::Td3Status::kOk) ++counters_.skipped_updates;
-      ++st.updates;
       ++counters_.updates;
-      st.critic_loss_sum += rep.critic_loss;
-      if (rep.actor_updated) {
-        ++st.actor_updates;
-        st.actor_loss_sum += rep.actor_loss;
+      for (int m = 0; m < count; ++m) {
+        EnvRoundStats& st = round_.envs[update_env_ + m];
+        ++st.updates;
+        st.critic_loss_sum += rep.critic_loss;
+        if (rep.actor_updated) {
+          ++st.actor_updates;
+          st.actor_loss_sum += rep.actor_loss;
+        }
       }
     }
   }
@@ -428,6 +466,8 @@ TrainError read_checkpoint_config(const std::string& path, TrainConfig* config,
   *config = c;
   return TrainError::kNone;
 }
+
+void Trainer::gather_for_save() { learner_->share_optimizer_state(); }
 
 bool Trainer::save(const std::string& path, std::string* error) const {
   io::FileWriter w(path, kMagic, kVersion);
@@ -541,7 +581,8 @@ TrainError Trainer::read_state(const std::string& path, std::string* error) {
   const uint64_t round_envs = r.u64();
   if (!r.ok() || phase > 1 || round_envs > envs_.size() ||
       (phase == 1 && round_envs != envs_.size()) || update_env_ < 0 ||
-      update_env_ > num_envs() || update_it_ < 0 || round_.per_morph_iter < 0 ||
+      update_env_ > num_envs() + config_.morphologies_per_step ||
+      update_env_ % config_.morphologies_per_step != 0 || update_it_ < 0 || round_.per_morph_iter < 0 ||
       counters_.total_steps < 0 || counters_.rounds < 0)
     return corrupt("its counters are inconsistent");
   phase_ = phase == 1 ? Phase::kUpdating : Phase::kBetweenRounds;

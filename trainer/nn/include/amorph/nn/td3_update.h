@@ -17,26 +17,44 @@
 // then the chunks' gradients are summed in chunk order, piece by piece of the parameter arrays,
 // and clipped and stepped by Adam piece by piece, the pieces again taken by whichever thread is
 // free. A thread the scheduler stops (the machine is shared) thus holds up only the unit it has.
-// No result depends on which thread ran a unit: an iteration gives the same bits for every
-// thread count up to the chunk count, run after run (tests/trainer/td3_update_test.cpp).
+//
+// Processes (Td3Parallel, docs/scale.md): with a Collective of K ranks the chunks are shared out
+// as well: rank r computes the r-th of K consecutive runs of chunks. Each parameter array's 64
+// pieces are shared out the same way: the ranks swap the chunks' slices so that the owner of a
+// piece has every chunk's gradient of it, the owner sums them in chunk order and steps Adam on
+// its pieces (keeping their moments; share_optimizer_state() gathers all for a checkpoint), and
+// the stepped pieces go to every rank. Each rank thus receives about (chunks / K + 1) x the
+// network per step, whatever K, and every rank holds the same networks after each step.
+// Several batches per step (batches_per_step M > 1: the large-batch mode) cut each batch into
+// chunks the same way; the loss is the mean over the batches of each batch's TD3 loss, so one
+// step moves as the average of the batches' gradients.
+//
+// Determinism: the chunk count C is fixed at construction: max(about batch / 50 (at most 8),
+// ceil(ranks x threads / M)), at most the batch. No result depends on which thread or rank ran
+// a chunk and sums run in chunk order, so an iteration's bits depend on C and the batches only:
+// the same for every (ranks, threads) with the same C, run after run (1 and 2 workers at batch
+// 100, up to 8 at batch 400; tests/trainer/td3_update_test.cpp, tests/trainer/mpi_test.cpp).
 //
 // Ownership: a Td3Learner owns all networks, optimiser states, per-thread workspaces and its
 // WorkerTeam. Batch arrays are only read during the call.
 // Cost: the constructor allocates everything (for the paper networks at 100 x 7: about 23 MiB of
 // workspaces per thread and 4.8 MiB of gradients per chunk); iteration() allocates nothing
-// (tests/trainer/no_alloc_test.cpp).
+// (tests/trainer/no_alloc_test.cpp), beyond what the MPI library may do inside a transfer.
 // Errors: a bad configuration, a batch over the capacity or a non-finite value in a batch throws
 // std::invalid_argument naming it, before anything changes. A gradient that overflows to a
 // non-finite norm skips that step and says so in Td3Report::status.
-// Thread safety: one caller at a time.
+// Thread safety: one caller at a time; with a Collective, every rank calls with the same
+// arguments in the same order (the trainer runs the same program on identical state).
 #pragma once
 
 #include <cstdint>
 #include <memory>
 #include <random>
+#include <utility>
 #include <vector>
 
 #include "amorph/nn/actor_critic.h"
+#include "amorph/nn/collective.h"
 #include "amorph/nn/model.h"
 #include "amorph/nn/optim.h"
 #include "amorph/nn/team.h"
@@ -81,6 +99,14 @@ enum class Td3Status {
   kNonFiniteActorGradient,   // the critic step was applied; the actor and targets were not
 };
 
+// Where one iteration's wall time went, in seconds (thread 0's view, phases end at barriers).
+struct Td3Timing {
+  double chunks = 0;    // forward and backward of the chunks (this rank's)
+  double exchange = 0;  // the ranks swapping gradients (0 without a group)
+  double update = 0;    // summing, clipping, Adam, Polyak: on every rank, for the whole network
+  double total = 0;
+};
+
 // What one iteration did.
 struct Td3Report {
   Td3Status status = Td3Status::kOk;
@@ -89,6 +115,7 @@ struct Td3Report {
   bool actor_updated = false;   // the actor step and the target updates were applied
   double actor_loss = 0;        // -mean Q1(s, actor(s)); 0 when not computed
   double actor_grad_norm = 0;
+  Td3Timing timing;
 };
 
 // The networks and two optimisers: everything a checkpoint holds. The networks are of the
@@ -116,18 +143,33 @@ struct Td3Networks {
   std::unique_ptr<ModelParams> critic_params[2], critic_target_params[2];
 };
 
+// The most batches one step takes (Td3Parallel::batches_per_step).
+constexpr int kMaxBatchesPerStep = 64;
+
+// How a learner shares its work beyond its own threads (see the file comment).
+struct Td3Parallel {
+  Collective* group = nullptr;  // the processes that step together; null: this one alone.
+                                // Not owned; must outlive the learner.
+  int batches_per_step = 1;     // M: the most batches iteration() takes, 1..kMaxBatchesPerStep
+};
+
 class Td3Learner {
  public:
   // Networks initialised as the reference does (init_reference; targets copies of the online
   // networks), room for batches up to max_batch x max_limbs, `threads` threads (cpus: see
-  // WorkerTeam).
+  // WorkerTeam), shared with `parallel.group`'s ranks. Every rank initialises the same networks
+  // from the same seed.
   Td3Learner(const NetworkConfig& actor_config, const Td3Config& config, uint64_t seed,
-             int max_batch, int max_limbs, int threads, std::vector<int> cpus = {});
+             int max_batch, int max_limbs, int threads, std::vector<int> cpus = {},
+             Td3Parallel parallel = {});
   ~Td3Learner();
 
   // One TD3 iteration; `it` is the iteration index within the current morphology's loop (the
   // actor and targets update when it % policy_freq == 0).
-  Td3Report iteration(const Td3Batch& batch, int64_t it);
+  Td3Report iteration(const Td3Batch& batch, int64_t it) { return iteration(&batch, 1, it); }
+  // One step on `count` batches at once (1..batches_per_step; each of its own morphology): the
+  // loss is the mean of their TD3 losses.
+  Td3Report iteration(const Td3Batch* batches, int count, int64_t it);
 
   Td3Networks& networks() { return nets_; }
   const Td3Networks& networks() const { return nets_; }
@@ -135,6 +177,14 @@ class Td3Learner {
   int threads() const { return team_.size(); }
   // How many chunks a batch is cut into (fixed at construction; see the file comment).
   int chunks() const { return chunk_count_; }
+  int batches_per_step() const { return batches_per_step_; }
+  // Bytes of gradients (and losses) this rank receives from the others in one iteration of
+  // `count` batches, with or without the actor step; 0 without a group (docs/scale.md).
+  size_t exchanged_bytes(int count, bool actor_step) const;
+  // With a group each rank keeps only its own pieces' Adam moments up to date (it alone steps
+  // them); this gives every rank all of them, as a checkpoint needs. Collective: every rank calls
+  // it at the same point. Allocates nothing.
+  void share_optimizer_state();
 
  private:
   struct ThreadState;
@@ -143,14 +193,33 @@ class Td3Learner {
                     int n_total);
   void actor_chunk(ThreadState& ts, ChunkState& cs, const Td3Batch& b, int begin, int end,
                    int n_total);
+  // With a group (see the file comment): the rank that owns unit u (of `units`), the floats
+  // [lo, hi) of an n-float array whose pieces `rank` sums and steps, and both as byte offsets
+  // of each rank's block for Collective::allgather_blocks (in offsets_).
+  int unit_owner(int unit, int units) const;
+  std::pair<size_t, size_t> owned_range(size_t n, int rank) const;
+  const size_t* piece_offsets(size_t n, size_t element_bytes);
+  const size_t* unit_offsets(int units, size_t element_bytes);
+  // Sends this rank's units' slices to the pieces' owners and receives its own pieces of the
+  // others' units; then zeroes what it sent. Thread 0 only, the others waiting.
+  void scatter_to_owners(float* grads, size_t stride, size_t n, int units);
 
   Td3Config config_;
   int max_batch_, max_limbs_;
   int chunk_count_ = 1;
+  int batches_per_step_ = 1;
+  Collective* group_ = nullptr;
   Td3Networks nets_;
   WorkerTeam team_;
   std::vector<std::unique_ptr<ThreadState>> threads_;  // workspaces, one per thread
-  std::vector<std::unique_ptr<ChunkState>> chunks_;    // gradients, one per chunk of the batch
+  // Units: chunk c of batch m is unit m x chunks + c. Their gradients lie in one array per
+  // network (unit u at u x stride), so that the ranks' runs of units are contiguous blocks.
+  size_t critic_stride_ = 0, actor_stride_ = 0;
+  AlignedBuffer<float> critic_grads_, actor_grads_;    // (units x stride)
+  std::vector<double> critic_losses_, actor_losses_;   // (units)
+  std::vector<std::unique_ptr<ChunkState>> units_;     // views of the unit's gradients
+  std::vector<size_t> offsets_;                        // (ranks + 1) scratch for the blocks
+  std::vector<Collective::Transfer> sends_, receives_;  // scratch for scatter_to_owners()
   std::vector<double> piece_sum_sq_;                   // (pieces) for the gradient norm
 };
 

@@ -24,6 +24,10 @@
 // Errors: the result names what failed (a new run into a DIR that already holds a checkpoint, a
 // resume without one or with another configuration, a corrupted file, a write error). A
 // diverged actor ends the run without overwriting the last checkpoint.
+// Processes: with RunOptions::group (mpirun -n K amorph train; docs/scale.md) every rank runs
+// the same run and only rank 0 writes DIR's files and evaluates; the ranks agree after every
+// write, so a failed write ends every rank's run. DIR must be a directory all ranks see for a
+// resume (each reads the checkpoint). A checkpoint does not depend on K: it resumes with any K.
 // Thread safety: one run per directory; the caller's thread runs everything but the learner's
 // worker threads.
 #pragma once
@@ -49,12 +53,14 @@ struct RunOptions {
   double progress_seconds = 30;      // progress line interval inside long update phases
   std::string program_version = "";  // for the policy metadata
   const std::atomic<int>* stop = nullptr;           // nonzero: stop at the next safe point
+  nn::Collective* group = nullptr;                  // the ranks of this run; null: alone
   std::function<void(const std::string&)> progress;  // receives progress lines (nullable)
   // Called once the Trainer exists (fresh or resumed), before the first round: e.g. to write
   // config.json from trainer.config(). Returning false aborts the run with that message.
   std::function<bool(const Trainer&, std::string* error)> on_start;
 };
 
+// Ordered: ranks that stopped together report the largest of their reasons.
 enum class RunEnd {
   kFinished,     // total_steps reached `steps`
   kTimeLimit,    // max_minutes passed
@@ -71,6 +77,7 @@ struct RunResult {
   Counters counters;                     // at the end
   double seconds = 0;                    // wall time of this invocation
   int64_t steps_this_run = 0, updates_this_run = 0;
+  double collect_seconds = 0;            // of `seconds`, collecting (every rank collects all)
   bool ok() const { return end != RunEnd::kFailed && end != RunEnd::kDiverged; }
 };
 

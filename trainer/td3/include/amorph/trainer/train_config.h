@@ -43,6 +43,10 @@ struct TrainConfig {
   NetworkConfig actor;            // features_per_token / token_layout come from the envs
   nn::Td3Config td3;              // discount, tau, policy_noise, noise_clip, policy_freq, lr, clip
   int batch_size = 100;
+  // Morphologies per TD3 step: 1 is the reference (one batch of one morphology per step); M > 1
+  // steps on M morphologies' batches at once, their gradients averaged (the large-batch mode of
+  // docs/scale.md: M times fewer, M times larger steps, each batch on its own MPI rank).
+  int morphologies_per_step = 1;
   double expl_noise = 0.126;            // std of the Gaussian exploration noise, per limb
   int64_t start_timesteps = 10000;      // random actions while total < this x number of envs
   int max_episode_steps = 1000;         // TimeLimit; the last step is not terminal

@@ -12,7 +12,9 @@
 //   2. log each env's first-episode return;
 //   3. per_morph_iter = (sum over envs of this round's counted episode lengths) // num_envs;
 //      for each env in sorted name order, per_morph_iter TD3 iterations on batches of that env's
-//      buffer only, with `it` restarting at 0 for each env.
+//      buffer only, with `it` restarting at 0 for each env. With morphologies_per_step M > 1,
+//      the envs are taken M at a time (sorted order) and each of the per_morph_iter steps takes
+//      one batch from each of them (their mean loss; each env is credited the step's losses).
 // Step counters (total_steps, episode lengths) stop for an env once its first episode is done
 // and, like the reference's, do not count the step that ends it (unless
 // count_episode_end_step).
@@ -24,8 +26,14 @@
 // Envs are restored by re-creating them from their seed and replaying their resets (the env
 // exposes no RNG state; a reset is microseconds).
 //
+// Processes (docs/scale.md): created with a Collective of K ranks, every rank runs the same
+// trainer on the same seed: each collects every env (collection is about 1% of the time) and
+// samples the same batches, and the learner splits each TD3 step's chunks over the ranks and
+// swaps their gradients, so every rank holds the same state at every safe point. Stops are
+// agreed: should_stop is asked on every rank and the round stops where any rank said so.
+//
 // Ownership: a Trainer owns its envs, buffers, learner (networks and worker threads) and random
-// streams. Cost: create() compiles every env and allocates the learner (tens of MiB for the
+// streams; not its Collective, which must outlive it. Cost: create() compiles every env and allocates the learner (tens of MiB for the
 // paper networks); buffers grow with the data. Thread safety: one caller; the learner's worker
 // threads are internal. Errors: create/load return a message (unknown env, mixed token layouts,
 // unreadable or mismatched checkpoint) and no Trainer; advance() returns kDiverged when the
@@ -108,15 +116,22 @@ class Trainer {
  public:
   // Resolves and compiles the envs (sorted by name), sizes the buffers and builds the learner
   // with `threads` threads.
-  static TrainerResult create(const TrainConfig& config, int threads);
+  static TrainerResult create(const TrainConfig& config, int threads,
+                              nn::Collective* group = nullptr);
   // A Trainer continuing the checkpoint at `path`, which must have been written for the same
   // configuration (config_differences lists what differs). `threads` may differ from the
   // original run's; whether the bits then stay the same is the learner's property
   // (td3_update.h: the same for thread counts up to its chunk count, 1 and 2 at batch 100).
-  static TrainerResult load(const std::string& path, const TrainConfig& config, int threads);
+  // With a group every rank reads the file (the run directory must be one they all see).
+  static TrainerResult load(const std::string& path, const TrainConfig& config, int threads,
+                            nn::Collective* group = nullptr);
 
+  // With a group, each rank steps only its share of the optimiser's moments: every rank calls
+  // this (collective) before one of them saves. Alone it does nothing.
+  void gather_for_save();
   // Writes the complete state atomically (temporary file, fsync, rename). Call at a safe point,
-  // i.e. whenever advance() has returned. False and *error on failure; the previous file stays.
+  // i.e. whenever advance() has returned (with a group, after gather_for_save()). False and
+  // *error on failure; the previous file stays.
   bool save(const std::string& path, std::string* error) const;
 
   enum class Outcome {
@@ -125,7 +140,8 @@ class Trainer {
     kDiverged,   // non-finite actions or data (divergence()); the state is no longer usable
   };
   // Runs the current round from wherever it stands to its end. should_stop (nullable) is asked
-  // before every TD3 iteration, the first time right after the collection; true stops there.
+  // before every TD3 iteration, the first time right after the collection; true (on any rank of
+  // the group) stops there.
   Outcome advance(const std::function<bool()>& should_stop = nullptr);
 
   // The round that advance() last finished, or is inside of (while stopped).
@@ -142,8 +158,12 @@ class Trainer {
   int max_limbs() const { return max_limbs_; }
   const nn::Td3Networks& networks() const { return learner_->networks(); }
   int threads() const { return learner_->threads(); }
+  const nn::Td3Learner& learner() const { return *learner_; }
+  nn::Collective* group() const { return group_; }  // null: this process alone
   // Wall seconds spent in advance() over the whole run (restored by load, so it spans resumes).
   double train_seconds() const { return train_seconds_; }
+  // Of which collecting (stepping the envs and acting), in this process only (not restored).
+  double collect_seconds() const { return collect_seconds_; }
   // True while the next lockstep step will take random actions.
   bool random_phase() const;
   // After kDiverged: what went wrong.
@@ -158,7 +178,8 @@ class Trainer {
  private:
   enum class Phase { kBetweenRounds, kUpdating };
   Trainer() = default;
-  TrainError init(const TrainConfig& config, int threads, std::string* error);
+  TrainError init(const TrainConfig& config, int threads, nn::Collective* group,
+                 std::string* error);
   bool collect();  // false: the actor diverged
   bool act(int env, const float* tokens, float* actions);  // false: non-finite action
   TrainError read_state(const std::string& path, std::string* error);
@@ -170,6 +191,7 @@ class Trainer {
   std::vector<int64_t> env_resets_;  // reset() calls since create, per env
   std::vector<std::unique_ptr<ReplayBuffer>> buffers_;
   std::unique_ptr<nn::Td3Learner> learner_;
+  nn::Collective* group_ = nullptr;
   int max_limbs_ = 0, features_ = 0;
 
   // Random streams, each from the seed: actions (random phase and exploration noise), replay
@@ -185,11 +207,13 @@ class Trainer {
   bool diverged_ = false;
   std::string divergence_;
   double train_seconds_ = 0;
+  double collect_seconds_ = 0;
 
   // Scratch, sized once.
   std::unique_ptr<nn::ModelWorkspace> actor_ws_;  // batch 1, for collection
-  SampledBatch batch_;
-  std::vector<float> noise_;                                      // (batch x max_limbs)
+  std::vector<SampledBatch> batches_;                 // (morphologies_per_step)
+  std::vector<std::vector<float>> noise_;             // (morphologies_per_step) x (batch x max_limbs)
+  std::vector<nn::Td3Batch> step_batches_;            // (morphologies_per_step)
   std::vector<std::vector<float>> obs_;                           // per env (L x S)
   std::vector<float> next_obs_, final_obs_, actions_;             // (max_limbs x S), (max_limbs)
 };
