@@ -51,6 +51,8 @@ endif()
 # trainer/td3: amorph train, amorph eval, amorph curves.
 if(TARGET amorph_trainer)
   target_sources(amorph PRIVATE cmd_train.cpp cmd_eval.cpp cmd_curves.cpp)
+  # amorph experiment: grids of train runs as child processes (child_process.cpp), their summary.
+  target_sources(amorph PRIVATE cmd_experiment.cpp child_process.cpp)
   target_link_libraries(amorph PRIVATE amorph_trainer)
   target_compile_definitions(amorph PRIVATE AMORPH_HAVE_TRAINER=1)
   target_link_libraries(amorph PRIVATE amorph_mpi_launcher)

@@ -35,6 +35,7 @@ int run_render(int argc, char** argv);
 int run_train(int argc, char** argv);  // cmd_train.cpp: TD3 over many morphologies
 int run_eval(int argc, char** argv);   // cmd_eval.cpp: the deterministic policy on episodes
 int run_curves(int argc, char** argv);  // cmd_curves.cpp: runs compared against wall-clock time
+int run_experiment(int argc, char** argv);  // cmd_experiment.cpp: grids of runs, their summary
 #endif
 
 }  // namespace amorph::cli

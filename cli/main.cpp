@@ -41,6 +41,8 @@ const Command kCommands[] = {
     {"eval", "a policy's mean return and standard error per morphology (deterministic)",
      run_eval},
     {"curves", "several training runs in one picture, against wall-clock minutes", run_curves},
+    {"experiment", "a grid of training runs (suites x archs x seeds), resumable; curves and zero-shot table",
+     run_experiment},
 #endif
 };
 
@@ -71,6 +73,7 @@ const AbsentCommand kAbsentCommands[] = {
     {"train", "the trainer (-DAMORPH_BUILD_SIM=ON -DAMORPH_BUILD_TRAINER=ON)"},
     {"eval", "the trainer (-DAMORPH_BUILD_SIM=ON -DAMORPH_BUILD_TRAINER=ON)"},
     {"curves", "the trainer (-DAMORPH_BUILD_SIM=ON -DAMORPH_BUILD_TRAINER=ON)"},
+    {"experiment", "the trainer (-DAMORPH_BUILD_SIM=ON -DAMORPH_BUILD_TRAINER=ON)"},
 #endif
     {nullptr, nullptr},
 };

@@ -52,9 +52,12 @@ target_link_libraries(amorph_nn PUBLIC Threads::Threads)
 add_library(amorph_trainer STATIC
   td3/src/binary_io.cpp
   td3/src/evaluate.cpp
+  td3/src/experiment.cpp
+  td3/src/experiment_summary.cpp
   td3/src/metrics.cpp
   td3/src/replay_buffer.cpp
   td3/src/run.cpp
+  td3/src/svg_plot.cpp
   td3/src/train_config.cpp
   td3/src/trainer.cpp)
 target_include_directories(amorph_trainer PUBLIC td3/include)

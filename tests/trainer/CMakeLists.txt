@@ -50,3 +50,17 @@ if(TARGET amorph_mpi AND MPIEXEC_EXECUTABLE)
                                                       MPIRUN_BINARY="${MPIEXEC_EXECUTABLE}")
   add_dependencies(trainer_mpi_test amorph)
 endif()
+
+# `amorph experiment` (grids of train runs, their summary) through the binary; with MPI also
+# under `mpirun -n 2`.
+if(TARGET amorph_trainer)
+  amorph_test(trainer_td3_experiment_test LABEL trainer SOURCES td3_experiment_test.cpp
+              LIBS amorph_trainer)
+  target_compile_definitions(trainer_td3_experiment_test PRIVATE
+                             AMORPH_BINARY="$<TARGET_FILE:amorph>")
+  add_dependencies(trainer_td3_experiment_test amorph)
+  if(TARGET amorph_mpi AND MPIEXEC_EXECUTABLE)
+    target_compile_definitions(trainer_td3_experiment_test PRIVATE
+                               MPIRUN_BINARY="${MPIEXEC_EXECUTABLE}")
+  endif()
+endif()

@@ -1,0 +1,327 @@
+// `amorph experiment` end to end through the built binary, on real (tiny) training runs: a grid
+// of walker++ x {transformer, smp} x seeds {1, 2} with two jobs at a time runs every cell to the
+// target, resumes a half-way run, reruns nothing the second time, and writes a summary whose
+// numbers are those of an independent `amorph eval` of the same policies; SIGINT stops the grid
+// with clean checkpoints that the next invocation resumes; a failed run is reported with its log
+// while the others go on; bad grids are refused before anything starts; and under mpirun the
+// ranks share the grid and rank 0 writes the summary.
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <sstream>
+
+#include "amorph/policy.h"
+#include "amorph/trainer/experiment.h"
+#include "amorph/trainer/run.h"
+#include "support/run_command.h"
+#include "trainer/td3_fixtures.h"
+
+namespace amorph::trainer {
+namespace {
+
+using amorph::testing::run_command;
+namespace fs = std::filesystem;
+
+const std::string kAmorph = AMORPH_BINARY;
+// The smallest preset at a tiny batch, a short random phase and 30-step episodes: a run of a
+// few hundred steps on the four walkers takes about a second. Options every architecture takes.
+const std::string kTinyOptions =
+    " --config small --batch-size 8 --start-timesteps 25 --max-episode-steps 30"
+    " --eval-episodes 2";
+const std::string kSummaryOptions = " --summary-episodes 2 --progress-seconds 0";
+
+std::string slurp(const std::string& path) {
+  std::ifstream in(path);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+// The training steps of a run directory's final policy (0 when it has none).
+int64_t policy_steps(const std::string& dir) {
+  LoadResult p = Policy::load_file(policy_path(dir));
+  return p.ok() ? static_cast<int64_t>(p.policy->metadata().training_steps) : 0;
+}
+
+// "mean_return" of one env in `amorph eval --json` output.
+double eval_json_mean(const std::string& json, const std::string& env) {
+  const std::string key = "\"env\":\"" + env + "\",\"mean_return\":";
+  const size_t at = json.find(key);
+  EXPECT_NE(at, std::string::npos) << env << " in " << json;
+  return at == std::string::npos ? NAN : std::strtod(json.c_str() + at + key.size(), nullptr);
+}
+
+TEST(Experiment, GridRunsEveryCellResumesRerunsNothingAndSummarizes) {
+  const std::string out = testing::fresh_dir("experiment_grid");
+  const std::string grid = kAmorph +
+                           " experiment --suites walker++ --archs transformer,smp"
+                           " --seeds 1,2 --steps 150 --jobs 2 --out " +
+                           out + kTinyOptions + kSummaryOptions;
+  // A run interrupted half-way before: the same cell's train, to fewer steps.
+  const std::string half = out + "/walker++/transformer/seed1";
+  auto r = run_command(kAmorph +
+                       " train --suite walker++ --arch transformer --seed 1 --steps 40"
+                       " --out " +
+                       half + kTinyOptions + " --quiet --threads 1");
+  ASSERT_EQ(r.status, 0) << r.output;
+  ASSERT_LT(policy_steps(half), 150) << "the half-way run must stop short of the grid's steps";
+
+  r = run_command(grid);
+  ASSERT_EQ(r.status, 0) << r.output;
+  EXPECT_NE(r.output.find("0 finished already, 1 to resume, 3 to start"), std::string::npos)
+      << r.output;
+  EXPECT_NE(r.output.find("[experiment] runs "), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("4 finished (0 before this invocation), 0 failed, 0 left"),
+            std::string::npos)
+      << r.output;
+  const std::vector<GridRun> runs =
+      grid_runs(GridSpec{{"walker++"}, {"transformer", "smp"}, {1, 2}, 150, {}}, out);
+  ASSERT_EQ(runs.size(), 4u);
+  std::map<std::string, fs::file_time_type> checkpoint_times;
+  std::map<std::string, uintmax_t> log_sizes;
+  for (const GridRun& run : runs) {
+    EXPECT_GE(policy_steps(run.dir), 150) << run.label();
+    EXPECT_TRUE(fs::exists(checkpoint_path(run.dir))) << run.label();
+    EXPECT_TRUE(fs::exists(eval_path(run.dir))) << run.label() << ": --eval-every's default";
+    const std::string log = slurp(run.dir + "/train.log");
+    EXPECT_NE(log.find("amorph train: finished at step"), std::string::npos) << log;
+    EXPECT_NE(log.find("--seed " + std::to_string(run.seed) + " "), std::string::npos) << log;
+    EXPECT_NE(log.find("--threads 1 "), std::string::npos) << "2 jobs share 2 cores: " << log;
+    checkpoint_times[run.dir] = fs::last_write_time(checkpoint_path(run.dir));
+    log_sizes[run.dir] = fs::file_size(run.dir + "/train.log");
+  }
+  EXPECT_NE(slurp(half + "/train.log").find("[train] resumed"), std::string::npos)
+      << slurp(half + "/train.log");
+
+  // The second time nothing runs: checkpoints and logs as they were; the summary's evaluations
+  // come from each run's final_eval.csv.
+  const std::string zero_shot = slurp(out + "/summary/zero_shot.csv");
+  r = run_command(grid);
+  ASSERT_EQ(r.status, 0) << r.output;
+  EXPECT_NE(r.output.find("4 finished already, 0 to resume, 0 to start"), std::string::npos)
+      << r.output;
+  EXPECT_EQ(r.output.find("start walker++"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("4 of 4 runs from their final_eval.csv"), std::string::npos) << r.output;
+  for (const GridRun& run : runs) {
+    EXPECT_EQ(fs::last_write_time(checkpoint_path(run.dir)), checkpoint_times[run.dir])
+        << run.label();
+    EXPECT_EQ(fs::file_size(run.dir + "/train.log"), log_sizes[run.dir]) << run.label();
+  }
+  EXPECT_EQ(slurp(out + "/summary/zero_shot.csv"), zero_shot);
+
+  // The summary: per method, the two held-out walkers and the four training ones, over 2 seeds.
+  std::vector<SummaryRow> rows;
+  std::string error;
+  ASSERT_TRUE(parse_table_csv(zero_shot, &rows, &error)) << error << "\n" << zero_shot;
+  ASSERT_EQ(rows.size(), 12u) << zero_shot;
+  std::vector<RunEvalRow> per_run;
+  ASSERT_TRUE(parse_table_csv(slurp(out + "/summary/runs.csv"), &per_run, &error)) << error;
+  ASSERT_EQ(per_run.size(), 24u);
+  int test_rows = 0;
+  for (const SummaryRow& row : rows) {
+    EXPECT_EQ(row.seeds, 2);
+    EXPECT_EQ(row.episodes, 2);
+    EXPECT_GE(row.training_steps, 150);
+    if (row.split != "test") continue;
+    ++test_rows;
+    EXPECT_TRUE(row.env == "walker_3_main" || row.env == "walker_6_main") << row.env;
+    // The same numbers from an independent `amorph eval` of each seed's policy.
+    std::vector<double> means;
+    for (const GridRun& run : runs) {
+      if (run.arch != row.method) continue;
+      auto e = run_command(kAmorph + " eval --policy " + policy_path(run.dir) + " --envs " +
+                           row.env + " --episodes 2 --seed 1 --max-episode-steps 30 --json");
+      ASSERT_EQ(e.status, 0) << e.output;
+      means.push_back(eval_json_mean(e.output, row.env));
+      for (const RunEvalRow& pr : per_run) {
+        if (pr.method == run.arch && pr.seed == run.seed && pr.env == row.env) {
+          // Both print the same double with 9 significant digits.
+          EXPECT_EQ(pr.mean_return, means.back()) << run.label() << " " << row.env;
+        }
+      }
+    }
+    double mean = 0, se = 0;
+    mean_and_stderr(means, &mean, &se);
+    // zero_shot.csv prints them with 9 significant digits.
+    EXPECT_NEAR(row.mean_return, mean, 1e-8 * std::abs(mean)) << row.method << row.env;
+    EXPECT_NEAR(row.stderr_return, se, 1e-8 * std::abs(se) + 1e-12) << row.method << row.env;
+  }
+  EXPECT_EQ(test_rows, 4);
+  const std::string md = slurp(out + "/summary/summary.md");
+  EXPECT_NE(md.find("| walker_3_main | zero-shot |"), std::string::npos) << md;
+  EXPECT_NE(md.find("transformer (2 seeds)"), std::string::npos) << md;
+  const std::string svg = slurp(out + "/summary/curves_walker++.svg");
+  EXPECT_NE(svg.find("<polygon"), std::string::npos) << "a standard-error band";
+  EXPECT_NE(svg.find("transformer (2 seeds)"), std::string::npos);
+  EXPECT_NE(svg.find("smp (2 seeds)"), std::string::npos);
+
+  // --summary-only rebuilds the same tables from the runs (and DIR/grid.txt).
+  fs::remove_all(out + "/summary");
+  r = run_command(kAmorph + " experiment --summary-only --out " + out + kSummaryOptions);
+  ASSERT_EQ(r.status, 0) << r.output;
+  EXPECT_EQ(slurp(out + "/summary/zero_shot.csv"), zero_shot);
+  fs::remove_all(out);
+}
+
+TEST(Experiment, SigintStopsEveryRunCleanlyAndTheNextInvocationResumesThem) {
+  const std::string out = testing::fresh_dir("experiment_sigint");
+  const std::string grid = kAmorph + " experiment --suites walker++ --seeds 1,2 --jobs 2 --out " +
+                           out + kTinyOptions + kSummaryOptions;
+  const std::string d1 = out + "/walker++/transformer/seed1",
+                    d2 = out + "/walker++/transformer/seed2";
+  // Far more steps than it gets: the signal arrives once both runs have logged a round (at the
+  // latest after 60 s; a fixed delay is not enough on a loaded machine).
+  auto r = run_command("sh -c '" + grid +
+                       " --steps 100000000 & pid=$!; for i in $(seq 600); do"
+                       " [ \"$(wc -l < " +
+                       d1 +
+                       "/metrics.csv 2>/dev/null || echo 0)\" -ge 2 ] &&"
+                       " [ \"$(wc -l < " +
+                       d2 +
+                       "/metrics.csv 2>/dev/null || echo 0)\" -ge 2 ] &&"
+                       " break; sleep 0.1; done; kill -INT $pid; wait $pid'");
+  ASSERT_EQ(r.status, 130) << r.output;
+  EXPECT_NE(r.output.find("stopped walker++/transformer/seed1"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("stopped walker++/transformer/seed2"), std::string::npos) << r.output;
+  EXPECT_FALSE(fs::exists(out + "/summary")) << "no summary after an interruption";
+  int64_t most = 0;
+  for (const std::string& d : {d1, d2}) {
+    // Each trainer stopped at a safe point and wrote its checkpoint (the clean exit's lines).
+    const std::string log = slurp(d + "/train.log");
+    EXPECT_NE(log.find("amorph train: interrupted at step"), std::string::npos) << log;
+    TrainConfig c;
+    std::string error;
+    ASSERT_EQ(read_checkpoint_config(checkpoint_path(d), &c, &error), TrainError::kNone) << error;
+    most = std::max(most, policy_steps(d));
+  }
+  ASSERT_GT(most, 0);
+  const int64_t target = most + 50;
+  r = run_command(grid + " --steps " + std::to_string(target) + " --no-summary");
+  ASSERT_EQ(r.status, 0) << r.output;
+  EXPECT_NE(r.output.find("2 to resume, 0 to start"), std::string::npos) << r.output;
+  for (const std::string& d : {d1, d2}) {
+    EXPECT_GE(policy_steps(d), target) << d;
+    EXPECT_NE(slurp(d + "/train.log").find("[train] resumed"), std::string::npos) << d;
+  }
+  fs::remove_all(out);
+}
+
+TEST(Experiment, AFailedRunIsReportedWithItsLogAndTheOthersGoOn) {
+  const std::string out = testing::fresh_dir("experiment_failed");
+  const std::string broken = out + "/walker++/smp/seed2";
+  auto r = run_command(kAmorph + " train --suite walker++ --arch smp --seed 2 --steps 40 --out " +
+                       broken + kTinyOptions + " --quiet --threads 1");
+  ASSERT_EQ(r.status, 0) << r.output;
+  // A damaged checkpoint: the run looks half-way, and its resume fails.
+  {
+    std::fstream f(checkpoint_path(broken), std::ios::in | std::ios::out | std::ios::binary);
+    f.seekp(100);
+    f.write("damage", 6);
+  }
+  r = run_command(kAmorph +
+                  " experiment --suites walker++ --archs smp --seeds 1,2 --steps 300"
+                  " --jobs 2 --out " +
+                  out + kTinyOptions + kSummaryOptions);
+  EXPECT_EQ(r.status, 1) << r.output;
+  EXPECT_NE(r.output.find("FAILED walker++/smp/seed2: amorph train ended with exit status 1"),
+            std::string::npos)
+      << r.output;
+  EXPECT_NE(r.output.find("(log: " + broken + "/train.log)"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("corrupted"), std::string::npos)
+      << "the trainer's own words: " << r.output;
+  EXPECT_NE(r.output.find("finished walker++/smp/seed1"), std::string::npos) << r.output;
+  EXPECT_GE(policy_steps(out + "/walker++/smp/seed1"), 300);
+  // The summary holds the run that finished and names the one that did not.
+  const std::string md = slurp(out + "/summary/summary.md");
+  EXPECT_NE(md.find("smp (1 seed)"), std::string::npos) << md;
+  EXPECT_NE(md.find("walker++/smp/seed2 (partial"), std::string::npos) << md;
+  fs::remove_all(out);
+}
+
+TEST(Experiment, RefusesBadGridsBeforeStartingAnything) {
+  const std::string out = testing::fresh_dir("experiment_refused");
+  const std::string base = kAmorph + " experiment --out " + out + " --steps 100";
+  struct Case {
+    std::string args, says;
+  };
+  const Case cases[] = {
+      {" --suites walker+++", "unknown suite 'walker+++'; suites: "},
+      {" --suites walker++ --archs transformer,gnn", "unknown architecture 'gnn'"},
+      {" --suites walker++ --seeds 1,x", "--seeds expects comma-separated integers"},
+      {" --suites walker++ --seeds 1,-2", "--seeds: -2 is negative"},
+      {" --suites walker++ --seeds 1,2,1", "seed 1 is given twice"},
+      {" --suites walker++,walker++", "suite 'walker++' is given twice"},
+      {" --suites walker++ --archs transformer,smp --d-model 32", "--d-model (for --archs smp): "},
+      {" --suites walker++ --config huge", "--config 'huge' is not one of"},
+      {" --suites walker++ --jobs 0", "--jobs must be in 1..1024"},
+      {" --archs smp", "give --suites S,..."},
+  };
+  for (const Case& c : cases) {
+    auto r = run_command(base + c.args);
+    EXPECT_EQ(r.status, 2) << c.args << ": " << r.output;
+    EXPECT_NE(r.output.find(c.says), std::string::npos) << c.args << ": " << r.output;
+  }
+  EXPECT_FALSE(fs::exists(out + "/walker++")) << "nothing started";
+  auto r = run_command(kAmorph + " experiment --summary-only --out " + out);
+  EXPECT_EQ(r.status, 1) << r.output;
+  EXPECT_NE(r.output.find("not an experiment directory"), std::string::npos) << r.output;
+  r = run_command(kAmorph + " experiment --summary-only --suites walker++ --out " + out);
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_NE(r.output.find("--suites does not go with it"), std::string::npos) << r.output;
+  fs::remove_all(out);
+}
+
+TEST(Experiment, GridAssignmentIsFixedPerRank) {
+  // Three processes: run i goes to rank i % 3, every run to exactly one.
+  const std::vector<GridRun> runs =
+      grid_runs(GridSpec{{"walker++", "hopper++"}, {"transformer", "smp"}, {1, 2, 3}, 10, {}}, "D");
+  ASSERT_EQ(runs.size(), 12u);
+  EXPECT_EQ(runs[4].dir, "D/walker++/smp/seed2");
+  EXPECT_EQ(runs[11].label(), "hopper++/smp/seed3");
+  std::vector<int> taken(runs.size(), 0);
+  for (int rank = 0; rank < 3; ++rank)
+    for (const GridRun& run : runs_for_rank(runs, rank, 3)) {
+      EXPECT_EQ(run.index % 3, rank);
+      ++taken[run.index];
+    }
+  for (int t : taken) EXPECT_EQ(t, 1);
+  EXPECT_EQ(runs_for_rank(runs, nullptr).size(), runs.size());
+  EXPECT_EQ(threads_per_job(16, 3), 5);
+  EXPECT_EQ(threads_per_job(2, 4), 1);
+}
+
+#ifdef MPIRUN_BINARY
+TEST(Experiment, MpiRanksShareTheGridAndRankZeroSummarizes) {
+  const std::string out = testing::fresh_dir("experiment_mpi");
+  const std::string mpirun = std::string(MPIRUN_BINARY) + " -n 2 --oversubscribe" +
+                             (geteuid() == 0 ? " --allow-run-as-root" : "") +
+                             " --mca btl self,vader --mca oob_tcp_if_include lo ";
+  auto r = run_command(mpirun + kAmorph +
+                       " experiment --suites walker++ --seeds 1,2,3 --steps 100"
+                       " --out " +
+                       out + kTinyOptions + kSummaryOptions);
+  ASSERT_EQ(r.status, 0) << r.output;
+  // Runs 0 and 2 on rank 0, run 1 on rank 1; each trainer alone (not a member of the job).
+  EXPECT_NE(r.output.find("[experiment 0/2] start walker++/transformer/seed1"), std::string::npos)
+      << r.output;
+  EXPECT_NE(r.output.find("[experiment 1/2] start walker++/transformer/seed2"), std::string::npos)
+      << r.output;
+  EXPECT_NE(r.output.find("[experiment 0/2] start walker++/transformer/seed3"), std::string::npos)
+      << r.output;
+  for (int seed : {1, 2, 3})
+    EXPECT_GE(policy_steps(out + "/walker++/transformer/seed" + std::to_string(seed)), 100);
+  std::vector<SummaryRow> rows;
+  std::string error;
+  ASSERT_TRUE(parse_table_csv(slurp(out + "/summary/zero_shot.csv"), &rows, &error)) << error;
+  ASSERT_EQ(rows.size(), 6u);
+  for (const SummaryRow& row : rows) EXPECT_EQ(row.seeds, 3);
+  fs::remove_all(out);
+}
+#endif
+
+}  // namespace
+}  // namespace amorph::trainer
