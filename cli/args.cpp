@@ -146,7 +146,10 @@ bool ArgParser::parse(int argc, char** argv) {
               errno = 0;
               char* end = nullptr;
               const double v = std::strtod(value.c_str(), &end);
-              if (value.empty() || errno != 0 || *end != '\0' || !(v >= lo && v <= hi))
+              // CLI11 puts the option's name in front: "--steps: must be in 0..1e8, got '-3'".
+              if (value.empty() || *end != '\0')
+                return "must be a number in " + range_text(lo, hi) + ", got '" + value + "'";
+              if (errno != 0 || !(v >= lo && v <= hi))  // ERANGE: beyond a double
                 return "must be in " + range_text(lo, hi) + ", got '" + value + "'";
               return "";
             },

@@ -25,8 +25,10 @@ class ArgParser {
   void flag(const std::string& name, const std::string& help);
   // Positional arguments, in order.
   void positional(const std::string& metavar, const std::string& help, bool required = true);
-  // The declared option's value must be a number in [lo, hi] (checked by parse; shown in the
-  // help as "(lo..hi)").
+  // The declared option's value must be a number in [lo, hi]: checked by parse, whose usage
+  // error names the option and the range ("--steps: must be in 0..1e8, got '-3'"), and shown in
+  // the help as "(lo..hi)", so the man pages and completion carry it too. One number: a list
+  // option's elements ("--limbs 4,7,9") are the command's to check.
   void range(const std::string& name, double lo, double hi);
 
   // Parses argv (argv[0] is the subcommand's name). Returns false when the caller should exit

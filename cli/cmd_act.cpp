@@ -1,4 +1,5 @@
-// amorph act --policy FILE --tokens FILE|-: one robot's actions from its tokens, as text.
+// amorph act --policy FILE|- --tokens FILE|-: one robot's actions from its tokens, as text.
+// Either input may come from standard input ('-'), not both: it holds one stream.
 #include <sys/stat.h>
 
 #include <cerrno>
@@ -12,6 +13,7 @@
 #include "args.h"
 #include "commands.h"
 #include "precision_option.h"
+#include "stdio_paths.h"
 #include "tokens_text.h"
 
 namespace amorph::cli {
@@ -23,16 +25,22 @@ int run_act(int argc, char** argv) {
                  "one line per limb out (the policy's outputs for that limb).",
                  "Lines that are blank or start with '#' are skipped. --parents gives the body's\n"
                  "graph (parents[i] of limb i, pre-order, -1 for the torso), which graph policies\n"
-                 "need and the transformer checks and ignores. Exit status 1 on bad input.");
-  args.option("--policy", "FILE", "the policy file", "", true);
-  args.option("--tokens", "FILE|-", "tokens, '-' for stdin", "", true);
+                 "need and the transformer checks and ignores. Exit status 1 on bad input.\n"
+                 "Either --policy or --tokens may be '-' (standard input), not both.");
+  args.option("--policy", "FILE|-", "the policy file ('-': standard input)", "", true);
+  args.option("--tokens", "FILE|-", "tokens ('-': standard input)", "", true);
   args.option("--parents", "LIST", "the body graph, e.g. -1,0,1,2,0,4,5 (one per limb)", "");
   declare_precision_option(args);
   if (!args.parse(argc, argv)) return args.exit_code();
   LoadOptions options;
   if (!read_precision(args, args.str("--precision"), &options.precision)) return 2;
+  const std::string source = args.str("--tokens");
+  if (const std::string why = stdin_conflict({{"--policy", args.str("--policy")},
+                                              {"--tokens", source}});
+      !why.empty())
+    return args.usage_error(why);
 
-  LoadResult loaded = Policy::load_file(args.str("--policy"), options);
+  LoadResult loaded = load_policy_path(args.str("--policy"), options);
   if (!loaded.ok()) {
     std::fprintf(stderr, "amorph act: %s [%s]\n", loaded.message.c_str(), to_string(loaded.error));
     return 1;
@@ -44,8 +52,7 @@ int run_act(int argc, char** argv) {
     if (!why.empty()) return args.usage_error("--parents: " + why);
   }
   TextTokens tokens;
-  const std::string source = args.str("--tokens");
-  if (source == "-") {
+  if (is_stdio(source)) {
     tokens = read_text_tokens(std::cin, c.features_per_token);
   } else {
     // A regular file (a pipe goes through '-'), opened only after that is known.
@@ -70,7 +77,7 @@ int run_act(int argc, char** argv) {
     tokens = read_text_tokens(in, c.features_per_token);
   }
   if (!tokens.error.empty()) {
-    std::fprintf(stderr, "amorph act: %s: %s\n", source == "-" ? "stdin" : source.c_str(),
+    std::fprintf(stderr, "amorph act: %s: %s\n", is_stdio(source) ? "stdin" : source.c_str(),
                  tokens.error.c_str());
     return 1;
   }

@@ -1,6 +1,8 @@
 // amorph bench: act() latency on a pinned thread, after warm-up, with percentiles and GFLOP/s.
 // Everything a case needs (session, tokens, actions, the timing array) is allocated before its
 // timed loop; the loop itself calls only act_batch and the vDSO clock.
+#include <sched.h>
+
 #include <cstdio>
 #include <random>
 #include <string>
@@ -14,9 +16,17 @@
 #include "json.h"
 #include "percentiles.h"
 #include "precision_option.h"
+#include "stdio_paths.h"
 
 namespace amorph::cli {
 namespace {
+
+// The options' ranges (declared with ArgParser::range: in the help, checked by the parser).
+// Limb and robot counts stop at 4096, as the policy node's do (PolicyNode::create); the call
+// counts go far beyond any real run (they catch typos; the timing array of --calls doubles is
+// allocated up front); a CPU must fit the cpu_set_t that pin_this_thread fills.
+constexpr double kMaxLimbs = 4096, kMaxRobots = 4096, kMaxCalls = 1e8;
+constexpr double kNoPin = -1, kMaxCpu = CPU_SETSIZE - 1;
 
 // Tokens in the range real robots produce (positions ~1, velocities ~1-10, one-hots, [0,1]).
 std::vector<float> bench_tokens(size_t count, uint32_t seed) {
@@ -72,8 +82,11 @@ int run_bench(int argc, char** argv) {
       "--precision fp32,bf16 loads the policy once per precision and runs each case in every\n"
       "precision, one after the other (the comparison in one process, on one machine state).\n"
       "GFLOP/s counts multiply-adds as 2 (NetworkConfig::flops), whatever the precision.");
-  args.option("--policy", "FILE", "the policy file", "", true);
-  args.option("--limbs", "N[,N...]", "limb counts, one case each", "7");
+  args.option("--policy", "FILE|-", "the policy file ('-': standard input, read once)", "",
+              true);
+  const std::string limbs_range = "1.." + std::to_string(static_cast<int>(kMaxLimbs));
+  args.option("--limbs", "N[,N...]", "limb counts, one case each (each in " + limbs_range + ")",
+              "7");
   args.option("--robots", "R", "robots per call", "1");
   args.option("--calls", "K", "timed calls per case", "20000");
   args.option("--warmup", "W", "untimed calls before timing", "2000");
@@ -88,6 +101,10 @@ int run_bench(int argc, char** argv) {
             "first spin 1 s on the pinned CPU and report how often and how long the machine "
             "interrupts it (what sets the tail percentiles on a shared or virtual machine)");
   args.flag("--json", "one JSON line per case");
+  args.range("--robots", 1, kMaxRobots);
+  args.range("--calls", 1, kMaxCalls);
+  args.range("--warmup", 0, kMaxCalls);
+  args.range("--cpu", kNoPin, kMaxCpu);
   if (!args.parse(argc, argv)) return args.exit_code();
   const auto limbs_list = args.integer_list("--limbs");
   const long long robots = args.integer("--robots");
@@ -95,11 +112,11 @@ int run_bench(int argc, char** argv) {
   const long long warmup = args.integer("--warmup");
   const long long cpu = args.integer("--cpu");
   if (args.failed()) return 2;
+  // A list: each value's range by hand (ArgParser::range checks one number).
   for (long long n : limbs_list)
-    if (n < 1 || n > 4096) return args.usage_error("--limbs values must be in 1..4096");
-  if (robots < 1 || robots > 4096) return args.usage_error("--robots must be in 1..4096");
-  if (calls < 1 || calls > 100000000) return args.usage_error("--calls must be in 1..1e8");
-  if (warmup < 0) return args.usage_error("--warmup must be >= 0");
+    if (n < 1 || n > kMaxLimbs)
+      return args.usage_error("--limbs: every value must be in " + limbs_range + ", got '" +
+                              args.str("--limbs") + "'");
   const std::string graph = args.str("--graph");
   if (graph != "line" && graph != "star") return args.usage_error("--graph must be line or star");
   std::vector<int> given_parents;
@@ -123,11 +140,12 @@ int run_bench(int argc, char** argv) {
   }
   if (precisions.empty()) return args.usage_error("--precision names no precision");
 
-  // One policy per precision, all loaded before anything is timed.
+  // One policy per precision, all loaded before anything is timed (standard input read once).
+  PolicySource source(args.str("--policy"));
   std::vector<std::shared_ptr<const Policy>> policies;
   for (Precision p : precisions) {
     options.precision = p;
-    LoadResult loaded = Policy::load_file(args.str("--policy"), options);
+    LoadResult loaded = source.load(options);
     if (!loaded.ok()) {
       std::fprintf(stderr, "amorph bench: %s [%s]\n", loaded.message.c_str(),
                    to_string(loaded.error));
@@ -145,7 +163,7 @@ int run_bench(int argc, char** argv) {
       sets += (sets.empty() ? "" : ", ") + std::string(p->kernel_name()) + " " +
               to_string(p->precision());
     std::printf("%s: kernels %s, pinned to CPU %lld, %lld calls per case after %lld warm-up\n",
-                args.str("--policy").c_str(), sets.c_str(), cpu, calls, warmup);
+                input_name(args.str("--policy")).c_str(), sets.c_str(), cpu, calls, warmup);
   }
 
   if (args.set("--interrupts")) {

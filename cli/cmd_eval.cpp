@@ -1,5 +1,6 @@
 // amorph eval --policy FILE (--suite S [--split train|test|all] | --envs A,B,...) --episodes K
-// [--seed S] [--json]: the deterministic policy, through the runtime, on whole episodes.
+// [--seed S] [--json]: the deterministic policy, through the runtime, on whole episodes. The
+// policy may come from standard input (--policy -).
 #include <algorithm>
 #include <cstdio>
 
@@ -11,9 +12,15 @@
 #include "commands.h"
 #include "json.h"
 #include "precision_option.h"
+#include "stdio_paths.h"
 
 namespace amorph::cli {
 namespace {
+
+// The options' ranges (declared with ArgParser::range: in the help, checked by the parser), far
+// beyond any real evaluation: they catch typos and overflows (the episode counts are ints, the
+// seed an int64), not choices.
+constexpr double kMaxEpisodes = 1e5, kMaxEpisodeSteps = 1e8, kMaxSeed = 1e18;
 
 std::string join(const std::vector<std::string>& v) {
   std::string s;
@@ -33,7 +40,9 @@ int run_eval(int argc, char** argv) {
       "table. Episode k of every env starts from the env's reset noise drawn from --seed, so\n"
       "two policies evaluated with one seed see the same initial states. --random evaluates\n"
       "U(-1, 1) actions instead (the random baseline).");
-  args.option("--policy", "FILE", "the actor's policy file (amorph train writes DIR/policy.amorph)");
+  args.option("--policy", "FILE|-",
+              "the actor's policy file (amorph train writes DIR/policy.amorph; '-': standard "
+              "input)");
   args.flag("--random", "evaluate random actions U(-1, 1) instead of a policy");
   args.option("--suite", "NAME", "evaluate on a suite's morphologies");
   args.option("--split", "train|test|all", "which of the suite's lists", "train");
@@ -46,6 +55,9 @@ int run_eval(int argc, char** argv) {
   args.flag("--xpos-aliasing", "the reference code's absolute limb x (mujoco-py aliasing)");
   declare_precision_option(args);
   args.flag("--json", "print the results as one JSON object");
+  args.range("--episodes", 1, kMaxEpisodes);
+  args.range("--seed", 0, kMaxSeed);
+  args.range("--max-episode-steps", 1, kMaxEpisodeSteps);
   if (!args.parse(argc, argv)) return args.exit_code();
   LoadOptions load_options;
   if (!read_precision(args, args.str("--precision"), &load_options.precision)) return 2;
@@ -53,9 +65,6 @@ int run_eval(int argc, char** argv) {
   const long long seed = args.integer("--seed");
   const long long max_steps = args.integer("--max-episode-steps");
   if (args.failed()) return 2;
-  if (episodes < 1 || episodes > 100000) return args.usage_error("--episodes must be in 1..1e5");
-  if (max_steps < 1) return args.usage_error("--max-episode-steps must be >= 1");
-  if (seed < 0) return args.usage_error("--seed must be >= 0");
   if (args.has("--policy") == args.set("--random"))
     return args.usage_error("give exactly one of --policy FILE and --random");
   if (args.has("--suite") == args.has("--envs"))
@@ -87,10 +96,10 @@ int run_eval(int argc, char** argv) {
 
   std::shared_ptr<const Policy> policy;
   if (args.has("--policy")) {
-    LoadResult loaded = Policy::load_file(args.str("--policy"), load_options);
+    LoadResult loaded = load_policy_path(args.str("--policy"), load_options);
     if (!loaded.ok()) {
-      std::fprintf(stderr, "amorph eval: %s: %s (%s)\n", args.str("--policy").c_str(),
-                   loaded.message.c_str(), to_string(loaded.error));
+      std::fprintf(stderr, "amorph eval: %s [%s]\n", loaded.message.c_str(),
+                   to_string(loaded.error));
       return 1;
     }
     policy = loaded.policy;
@@ -155,7 +164,8 @@ int run_eval(int argc, char** argv) {
     return 0;
   }
   std::printf("%s, %lld episodes per env, seed %lld%s\n",
-              policy ? args.str("--policy").c_str() : "random actions U(-1, 1)", episodes, seed,
+              policy ? input_name(args.str("--policy")).c_str() : "random actions U(-1, 1)",
+              episodes, seed,
               policy ? (", trained " + std::to_string(policy->metadata().training_steps) +
                         " steps on " + join(policy->metadata().trained_on))
                            .c_str()

@@ -1,5 +1,6 @@
 // amorph replay --log FILE --policy P: a recorded LCM run (lcm-logger's log of robots and a policy
 // node) run again through a policy, offline, and its actions compared with the recorded ones.
+// The policy may come from standard input (--policy -); the log may not: it is read twice.
 //
 // What the node did, and what replay redoes: the node answers an observation (robot id,
 // incarnation, sequence) with an action carrying the same three numbers, computed by one
@@ -29,6 +30,7 @@
 #include "commands.h"
 #include "json.h"
 #include "lcm_log.h"
+#include "stdio_paths.h"
 
 namespace amorph::cli {
 namespace {
@@ -45,6 +47,9 @@ constexpr int kExitCannotCompare = 3;  // the log or the policy does not allow a
 constexpr size_t kPendingPerRun = 1024;
 // Distinct channel names (other than ours) remembered for the hint when nothing matched.
 constexpr size_t kOtherChannelsRemembered = 8;
+// --tolerance's upper bound (ArgParser::range): far above any |difference| of actions that
+// matters (they are about 1); only a typo lands beyond it.
+constexpr double kMaxTolerance = 1e30;
 
 // A typed failure: what is printed, and the stable kind in brackets.
 struct Failure {
@@ -685,26 +690,31 @@ int run_replay(int argc, char** argv) {
       "line ends in its kind: [log_truncated], [unsupported_body], [nothing_to_compare], ...).\n"
       "Record with lcm-logger, replay into a node with lcm-logplayer: docs/lcm.md, Record and\n"
       "replay.");
-  args.option("--log", "FILE", "an LCM log file (lcm-logger's format)", "", true);
-  args.option("--policy", "FILE", "the policy to run on the recorded observations", "", true);
+  args.option("--log", "FILE", "an LCM log file (lcm-logger's format; a file: it is read twice)",
+              "", true);
+  args.option("--policy", "FILE|-",
+              "the policy to run on the recorded observations ('-': standard input)", "", true);
   args.option("--channel-prefix", "P", "the recording's channel prefix (as serve/sim --channel-prefix)",
               "");
   args.option("--tolerance", "T", "largest |difference| of an action value that still passes", "0");
   args.flag("--allow-truncated", "compare what comes before a truncated last event (a killed logger)");
   args.flag("--json", "the result as one JSON object on stdout");
+  args.range("--tolerance", 0, kMaxTolerance);
   if (!args.parse(argc, argv)) return args.exit_code();
   const double tolerance = args.number("--tolerance");
   if (args.failed()) return 2;
-  if (!(tolerance >= 0)) return args.usage_error("--tolerance must be >= 0");
   const std::string prefix = args.str("--channel-prefix");
   if (const std::string why = node::Channels::check_prefix(prefix); !why.empty())
     return args.usage_error("--channel-prefix: " + why);
   const std::string log = args.str("--log"), policy_path = args.str("--policy");
+  if (is_stdio(log))
+    return args.usage_error("--log must be a file: replay reads it twice (only --policy may be "
+                            "'-')");
   const bool allow_truncated = args.set("--allow-truncated");
 
-  LoadResult loaded = Policy::load_file(policy_path);
+  LoadResult loaded = load_policy_path(policy_path);
   if (!loaded.ok())
-    return cannot_compare({to_string(loaded.error), "policy " + policy_path + ": " + loaded.message});
+    return cannot_compare({to_string(loaded.error), "policy " + loaded.message});
   Replay replay(node::Channels::with_prefix(prefix), tolerance);
   Failure failure;
   if (!replay.scan(log, allow_truncated, &failure)) return cannot_compare(failure);
@@ -713,7 +723,7 @@ int run_replay(int argc, char** argv) {
   if (replay.nothing_compared())
     return cannot_compare({"nothing_to_compare", replay.nothing_compared_message(log)});
   if (args.set("--json")) replay.print_json(log, policy_path);
-  else replay.print_text(log, policy_path);
+  else replay.print_text(log, input_name(policy_path));
   return replay.passed() ? 0 : kExitDifferent;
 }
 

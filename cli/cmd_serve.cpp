@@ -1,6 +1,8 @@
 // amorph serve: the policy node. Loads a policy and answers observation_t with action_t over LCM
 // until SIGINT or SIGTERM, batching the robots whose observations are waiting into one act_batch
 // call; stats on stderr. See runtime/node/include/amorph/node/policy_node.h and docs/lcm.md.
+// The policy may come from standard input (--policy -), read to its end before serving.
+#include <sched.h>
 #include <signal.h>
 #include <time.h>
 
@@ -14,9 +16,19 @@
 #include "commands.h"
 #include "percentiles.h"
 #include "precision_option.h"
+#include "stdio_paths.h"
 
 namespace amorph::cli {
 namespace {
+
+// The options' ranges (declared with ArgParser::range: in the help, checked by the parser).
+// Robot sizes stop where PolicyNode::create does (4096); a CPU must fit the cpu_set_t that
+// pin_this_thread fills; SCHED_FIFO priorities are 1..99 on Linux (0: not real-time). The
+// periods go far beyond any real choice (a day): they catch typos, not choices.
+constexpr double kMaxNodeLimbs = 4096, kMaxNodeRobots = 4096;
+constexpr double kNoPin = -1, kMaxCpu = CPU_SETSIZE - 1;
+constexpr double kMaxRtPriority = 99;
+constexpr double kDaySeconds = 86400, kDayMs = kDaySeconds * 1000;
 
 using node::Drop;
 using node::kDropReasons;
@@ -127,7 +139,10 @@ int run_serve(int argc, char** argv) {
       "per second, batch sizes, act time p50/p99/max, drops by reason (totals since start).\n"
       "Use udpm only with ttl=0 and inside a network namespace with a multicast route on lo\n"
       "(docs/lcm.md).");
-  args.option("--policy", "FILE", "the policy file (an actor: one output per limb)", "", true);
+  args.option("--policy", "FILE|-",
+              "the policy file (an actor: one output per limb; '-': standard input, read to its "
+              "end before serving)",
+              "", true);
   args.option("--lcm-url", "URL", "LCM provider", node::kDefaultLcmUrl);
   args.option("--max-limbs", "N", "largest robot served", "32");
   args.option("--max-robots", "R", "robots served at once (and the largest batch)", "32");
@@ -135,7 +150,7 @@ int run_serve(int argc, char** argv) {
   args.option("--reclaim-ms", "MS", "a robot silent this long gives up its slot", "2000");
   args.option("--cpu", "C", "pin the inference thread to CPU C (-1: do not pin)", "-1");
   args.option("--receive-cpu", "C", "pin the receive thread to CPU C (-1: do not pin)", "-1");
-  args.option("--rt-priority", "P", "run every thread SCHED_FIFO at P (1..99, root; 0: do not)",
+  args.option("--rt-priority", "P", "run every thread SCHED_FIFO at P (root; 0: do not)",
               "0");
   args.option("--channel-prefix", "P",
               "prefix of the three channel names (P + AMORPH_OBS, ...), to share a network", "");
@@ -143,6 +158,13 @@ int run_serve(int argc, char** argv) {
               "take only messages signed with this key, sign every action (amorph keygen FILE)",
               "");
   declare_precision_option(args);
+  args.range("--max-limbs", 1, kMaxNodeLimbs);
+  args.range("--max-robots", 1, kMaxNodeRobots);
+  args.range("--stats-seconds", 0, kDaySeconds);
+  args.range("--reclaim-ms", 0, kDayMs);
+  args.range("--cpu", kNoPin, kMaxCpu);
+  args.range("--receive-cpu", kNoPin, kMaxCpu);
+  args.range("--rt-priority", 0, kMaxRtPriority);
   if (!args.parse(argc, argv)) return args.exit_code();
   LoadOptions load_options;
   if (!read_precision(args, args.str("--precision"), &load_options.precision)) return 2;
@@ -154,14 +176,8 @@ int run_serve(int argc, char** argv) {
   const long long receive_cpu = args.integer("--receive-cpu");
   const long long rt_priority = args.integer("--rt-priority");
   if (args.failed()) return 2;
-  if (max_limbs < 1 || max_limbs > 4096) return args.usage_error("--max-limbs must be in 1..4096");
-  if (max_robots < 1 || max_robots > 4096)
-    return args.usage_error("--max-robots must be in 1..4096");
-  if (!(stats_s >= 0)) return args.usage_error("--stats-seconds must be >= 0");
-  if (reclaim_ms < 0) return args.usage_error("--reclaim-ms must be >= 0");
-  if (rt_priority < 0 || rt_priority > 99) return args.usage_error("--rt-priority must be in 0..99");
 
-  LoadResult loaded = Policy::load_file(args.str("--policy"), load_options);
+  LoadResult loaded = load_policy_path(args.str("--policy"), load_options);
   if (!loaded.ok()) {
     std::fprintf(stderr, "amorph serve: %s [%s]\n", loaded.message.c_str(),
                  to_string(loaded.error));
@@ -205,7 +221,7 @@ int run_serve(int argc, char** argv) {
   std::fprintf(stderr,
                "amorph serve: %s (%s kernels, %s, %d features per limb) for up to %lld robots of "
                "up to %lld limbs on %s%s%s%s (node %016llx)\n",
-               args.str("--policy").c_str(), loaded.policy->kernel_name(),
+               input_name(args.str("--policy")).c_str(), loaded.policy->kernel_name(),
                to_string(loaded.policy->precision()), c.features_per_token,
                max_robots, max_limbs, o.lcm_url.c_str(),
                o.channel_prefix.empty() ? "" : ", channels ", o.channel_prefix.empty() ? ""

@@ -1,5 +1,6 @@
-// The amorph program as a user runs it: help on every subcommand, inspect, act (file and stdin,
-// and every kind of bad token input), bench's JSON lines. Runs the built binary.
+// The amorph program as a user runs it: help on every subcommand, the declared option ranges,
+// '-' for standard input and output, inspect, act (file and stdin, and every kind of bad token
+// input), bench's JSON lines. Runs the built binary.
 #include <gtest/gtest.h>
 
 #include <filesystem>
@@ -99,6 +100,22 @@ TEST_F(Cli, OptionsParseAsDeclared) {
     std::string args, message;
   };
   std::vector<Case> cases = {{"act --tokens x", "missing required option --policy FILE"}};
+  // The ranges each command declares (ArgParser::range): the message names option and range.
+  const std::string policy = " --policy " + policy_path();
+  cases.push_back({"bench" + policy + " --robots 0", "--robots: must be in 1..4096, got '0'"});
+  cases.push_back(
+      {"bench" + policy + " --calls x", "--calls: must be a number in 1..1e8, got 'x'"});
+  cases.push_back({"bench" + policy + " --limbs 4,5000",
+                   "--limbs: every value must be in 1..4096, got '4,5000'"});
+  if (in_this_build("serve"))
+    cases.push_back({"serve" + policy + " --max-limbs 4097",
+                     "--max-limbs: must be in 1..4096, got '4097'"});
+  if (in_this_build("replay"))
+    cases.push_back({"replay --log x" + policy + " --tolerance -1",
+                     "--tolerance: must be in 0..1e30, got '-1'"});
+  if (in_this_build("eval"))
+    cases.push_back({"eval --random --envs walker_2_main --episodes 0",
+                     "--episodes: must be in 1..100000, got '0'"});
 #ifdef AMORPH_TEST_SIM  // the commands of sim_bridge (a build without MuJoCo has none of them)
   auto eq = run_command(kAmorph + " morphologies --suite=walker++ --split=test");
   auto spaced = run_command(kAmorph + " morphologies --suite walker++ --split test");
@@ -125,6 +142,14 @@ TEST_F(Cli, OptionsParseAsDeclared) {
   auto help = run_command(kAmorph + " render --help");
   EXPECT_NE(help.output.find("(1..200; default: 6)"), std::string::npos) << help.output;
 #endif
+  auto bench_help = run_command(kAmorph + " bench --help");
+  EXPECT_NE(bench_help.output.find("(1..1e8; default: 20000)"), std::string::npos)
+      << bench_help.output;
+  if (in_this_build("serve")) {
+    auto serve_help = run_command(kAmorph + " serve --help");
+    EXPECT_NE(serve_help.output.find("(0..99; default: 0)"), std::string::npos)
+        << serve_help.output;
+  }
 }
 
 // "-" is standard input for a policy and standard output for what a command writes.
@@ -148,6 +173,77 @@ TEST_F(Cli, DashMeansStandardInputAndOutput) {
   auto empty = run_command(kAmorph + " inspect - < /dev/null");
   EXPECT_EQ(empty.status, 1);
   EXPECT_NE(empty.output.find("[not_a_policy_file]"), std::string::npos) << empty.output;
+}
+
+// --policy - on the commands that run a policy (act, bench, eval, serve, replay): standard input
+// read to its end and verified as the file would be; only one input of a command may be '-'.
+TEST_F(Cli, PolicyFromStandardInput) {
+  const auto npos = std::string::npos;
+  auto tokens = amorph::testing::random_tokens(7, 19, 14);
+  const std::string path = write("stdin_tokens.txt", token_lines(tokens, 7, 19));
+  const std::string act = kAmorph + " act --tokens " + path;
+  auto from_file = run_command(act + " --policy " + policy_path());
+  ASSERT_EQ(from_file.status, 0) << from_file.output;
+  auto from_stdin = run_command("cat " + policy_path() + " | " + act + " --policy -");
+  ASSERT_EQ(from_stdin.status, 0) << from_stdin.output;
+  EXPECT_EQ(from_stdin.output, from_file.output);
+  auto both = run_command(kAmorph + " act --policy - --tokens - < " + path);
+  EXPECT_EQ(both.status, 2) << both.output;
+  EXPECT_NE(both.output.find("only one of --policy and --tokens may be '-'"), npos) << both.output;
+  auto not_a_policy = run_command(act + " --policy - < /dev/null");
+  EXPECT_EQ(not_a_policy.status, 1) << not_a_policy.output;
+  EXPECT_NE(not_a_policy.output.find("standard input: "), npos) << not_a_policy.output;
+  EXPECT_NE(not_a_policy.output.find("[not_a_policy_file]"), npos) << not_a_policy.output;
+
+  // bench reads standard input once and loads those bytes once per precision.
+  auto bench = run_command(kAmorph + " bench --policy - --limbs 3 --calls 5 --warmup 0 --cpu -1 "
+                           "--json --precision fp32,bf16 < " + policy_path() +
+                           " | /usr/bin/python3 -c 'import json,sys\n"
+                           "for l in sys.stdin: d=json.loads(l); print(d[\"limbs\"], "
+                           "d[\"precision\"])'");
+  EXPECT_EQ(bench.status, 0) << bench.output;
+  EXPECT_EQ(bench.output, "3 fp32\n3 bf16\n");
+
+  if (in_this_build("serve")) {
+    // serve starts from it (memq://: nothing leaves the process) and stops cleanly on SIGTERM.
+    const std::string err = *dir_ + "/serve_stdin.err";
+    auto serve = run_command(
+        "(" + kAmorph + " serve --policy - --lcm-url memq:// --stats-seconds 0 < " +
+        policy_path() + " 2>" + err + " & pid=$!; for i in $(seq 500); do grep -q 'for up to' " +
+        err + " && break; sleep 0.01; done; kill -TERM $pid; wait $pid; echo exit $?; cat " + err +
+        ")");
+    EXPECT_NE(serve.output.find("exit 0"), npos) << serve.output;
+    EXPECT_NE(serve.output.find("amorph serve: standard input ("), npos) << serve.output;
+    EXPECT_NE(serve.output.find("stopped on SIGTERM"), npos) << serve.output;
+  }
+  if (in_this_build("replay")) {
+    // The policy loads before the log is opened: a missing log is what is reported.
+    auto replay = run_command(kAmorph + " replay --log " + *dir_ + "/none.lcm --policy - < " +
+                              policy_path());
+    EXPECT_EQ(replay.status, 3) << replay.output;
+    EXPECT_NE(replay.output.find("log " + *dir_ + "/none.lcm"), npos) << replay.output;
+    auto bad = run_command(kAmorph + " replay --log " + *dir_ + "/none.lcm --policy - < /dev/null");
+    EXPECT_EQ(bad.status, 3) << bad.output;
+    EXPECT_NE(bad.output.find("policy standard input: "), npos) << bad.output;
+    auto dash_log = run_command(kAmorph + " replay --log - --policy " + policy_path());
+    EXPECT_EQ(dash_log.status, 2) << dash_log.output;
+    EXPECT_NE(dash_log.output.find("--log must be a file"), npos) << dash_log.output;
+  }
+  if (in_this_build("eval")) {
+    // The same returns as from the file; only the "policy" field says where it came from.
+    const std::string eval =
+        " eval --envs walker_2_main --episodes 1 --max-episode-steps 20 --json";
+    auto file = run_command("(" + kAmorph + eval + " --policy " + policy_path() + " 2>/dev/null)");
+    auto piped = run_command("(cat " + policy_path() + " | " + kAmorph + eval +
+                             " --policy - 2>/dev/null)");
+    ASSERT_EQ(file.status, 0) << file.output;
+    ASSERT_EQ(piped.status, 0) << piped.output;
+    EXPECT_NE(piped.output.find("\"policy\":\"-\""), npos) << piped.output;
+    auto after_policy = [](const std::string& json) {
+      return json.substr(json.find("\"trained_on\""));
+    };
+    EXPECT_EQ(after_policy(piped.output), after_policy(file.output));
+  }
 }
 
 TEST_F(Cli, InspectPrintsTheFileAndRefusesCorruptOnes) {
