@@ -8,7 +8,8 @@
 #      AMORPH_CROSS_TEST=0 skips it);
 #   4. builds build-rtsan/ (clang-22 -fsanitize=realtime) and runs the tests that put the
 #      real-time code under the sanitizer: the runtime's (Session::act, every kernel set), the
-#      policy node's inference step and the MuJoCo env's step (labels runtime, realtime);
+#      policy node's inference step, the MuJoCo env's step and the sim bridge's stepping
+#      threads (labels runtime, realtime);
 #   5. builds build-fuzz/ (clang-22, libFuzzer, ASan, UBSan) and runs each fuzz target for
 #      AMORPH_FUZZ_SECONDS (default 20) from its seeds (tools/fuzz.sh);
 #   6. builds build-nompi/ (-DAMORPH_WITH_MPI=OFF; the CLI without LCM) and checks that
@@ -24,7 +25,7 @@ if [[ "${AMORPH_CROSS_TEST:-1}" != 0 ]]; then
   echo "== aarch64 cross build under qemu (runtime, policy node, CLI; NEON; RealtimeSanitizer) =="
   tools/cross_test.sh aarch64
 fi
-echo "== RealtimeSanitizer build (runtime, policy node, env) =="
+echo "== RealtimeSanitizer build (runtime, policy node, env, sim bridge) =="
 cmake -S . -B build-rtsan -G Ninja -DCMAKE_BUILD_TYPE=Release -DCMAKE_CXX_COMPILER=clang++-22 \
   -DAMORPH_RTSAN=ON -DAMORPH_BUILD_TRAINER=OFF -DAMORPH_BUILD_BENCH=OFF >/dev/null
 cmake --build build-rtsan -j "$jobs" --target tests_runtime tests_realtime

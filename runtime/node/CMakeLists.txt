@@ -12,6 +12,7 @@ add_library(amorph_node STATIC
   src/observation_board.cpp
   src/receiver.cpp
   src/udpm_receiver.cpp
+  src/udpm_sender.cpp
   src/inference.cpp
   src/policy_node.cpp)
 target_include_directories(amorph_node PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>

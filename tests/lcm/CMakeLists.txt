@@ -61,9 +61,27 @@ if(TARGET amorph_bridge)
   target_compile_definitions(lcm_processes_test PRIVATE AMORPH_TEST_SIM=1)
   target_compile_definitions(lcm_replay_test PRIVATE AMORPH_TEST_SIM=1)
   amorph_test(lcm_bridge_test LABEL lcm SOURCES bridge_test.cpp LIBS amorph_bridge)
+  # The stepping threads alone, and whole bridge runs, under a counting allocator (each its own
+  # executable: the counter replaces the program's allocator).
+  amorph_test(lcm_step_pool_test LABEL lcm SOURCES step_pool_test.cpp LIBS amorph_bridge)
+  amorph_test(lcm_bridge_no_alloc_test LABEL lcm SOURCES bridge_no_alloc_test.cpp
+              LIBS amorph_bridge)
+  target_compile_definitions(lcm_bridge_no_alloc_test PRIVATE AMORPH_BINARY="${_amorph}")
+  add_dependencies(lcm_bridge_no_alloc_test amorph)
+  # A node on one host serving a sim on another: two network namespaces of the test's own,
+  # joined by a veth pair, udpm with ttl=1 between them.
+  amorph_test(lcm_hosts_test LABEL lcm SOURCES hosts_test.cpp LIBS amorph_node)
+  target_compile_definitions(lcm_hosts_test PRIVATE AMORPH_BINARY="${_amorph}"
+                             AMORPH_POLICY="${PROJECT_SOURCE_DIR}/policies/walkers_small.amorph")
+  add_dependencies(lcm_hosts_test amorph)
 endif()
 
-# The RealtimeSanitizer build: the inference step under [[clang::nonblocking]] enforcement.
+# The RealtimeSanitizer build: the inference step and the bridge's stepping threads under
+# [[clang::nonblocking]] enforcement.
 if(AMORPH_RTSAN AND TARGET amorph_node)
   amorph_test(lcm_node_realtime_test LABEL realtime SOURCES node_realtime_test.cpp LIBS amorph_node)
+endif()
+if(AMORPH_RTSAN AND TARGET amorph_bridge)
+  amorph_test(lcm_bridge_realtime_test LABEL realtime SOURCES bridge_realtime_test.cpp
+              LIBS amorph_bridge)
 endif()

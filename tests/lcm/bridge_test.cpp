@@ -2,9 +2,13 @@
 // the test makes (netns.h): lockstep control equals a closed loop run directly with Session::act;
 // the node killed and restarted mid-run (the bridge holds the last action, counts misses, and
 // control resumes once the node learns the bodies again); duplicate, late, future, misshapen and
-// foreign actions from a misbehaving node are ignored and counted.
+// foreign actions from a misbehaving node are ignored and counted; the robots stepped by a pool
+// of threads follow the trajectories of one thread and of the closed loop bit for bit, each
+// robot stepped once per control step, and each answer's arrival comes before its handling.
 #include <gtest/gtest.h>
 
+#include <mutex>
+#include <set>
 #include <thread>
 
 #include <lcm/lcm-cpp.hpp>
@@ -111,6 +115,150 @@ TEST_F(BridgeNetns, LockstepEqualsTheClosedLoopRunDirectly) {
   // Every body was announced and served under its own id.
   EXPECT_GE(node->stats().announcements, kBodies.size());
   EXPECT_EQ(node->stats().answered, 200 * kBodies.size());
+}
+
+// A node that answers every observation alone, with Session::act on its tokens: unlike the
+// policy node, which batches whoever is waiting (act_batch equals act to float rounding only),
+// its answers do not depend on timing, so two runs with the same actions are the same bit for bit.
+class ActingNode {
+ public:
+  explicit ActingNode(std::shared_ptr<const Policy> policy)
+      : lcm_(testing::kNamespacedUdpm), session_(Session::create(policy, kMaxLimbs).session) {
+    sub_ = lcm_.subscribe(node::kObservationChannel, &ActingNode::on_obs, this);
+    thread_ = std::thread([this] {
+      while (!stop_) lcm_.handleTimeout(10);
+    });
+  }
+  ~ActingNode() {
+    stop_ = true;
+    thread_.join();
+    lcm_.unsubscribe(sub_);
+  }
+  bool good() { return lcm_.good() && session_; }
+
+ private:
+  static constexpr int kMaxLimbs = 32;
+  void on_obs(const lcm::ReceiveBuffer* rbuf, const std::string&) {
+    amorph_lcm::observation_t o{};
+    if (node::decode_observation(rbuf->data, rbuf->data_size, {19, kMaxLimbs}, &o) != Drop::kNone)
+      return;
+    amorph_lcm::action_t a{};
+    a.n_limbs = o.n_limbs;
+    a.robot_id = o.robot_id;
+    a.incarnation = o.incarnation;
+    a.node_id = 77;
+    a.sequence = o.sequence;
+    a.compute_us = 1;
+    a.batch_robots = 1;
+    a.actions.assign(static_cast<size_t>(o.n_limbs), 0.0f);
+    if (session_->act(o.tokens.data(), o.n_limbs, a.actions.data()) != ActStatus::kOk) return;
+    const std::vector<uint8_t> b = amorph::testing::encode_message(a);
+    lcm_.publish(node::kActionChannel, b.data(), static_cast<unsigned>(b.size()));
+  }
+  lcm::LCM lcm_;
+  std::unique_ptr<Session> session_;
+  lcm::Subscription* sub_;
+  std::atomic<bool> stop_{false};
+  std::thread thread_;
+};
+
+// Eight robots stepped by one thread, by two and by three, in lockstep against a node whose
+// answers depend on the tokens alone: every robot's run is the same bit for bit (its return and
+// its tokens after the last step), and equal to its closed loop run directly (the truth that
+// knows nothing of threads). Which thread steps a robot changes only timing.
+TEST_F(BridgeNetns, PooledSteppingGivesTheOneThreadTrajectoriesBitForBit) {
+  ActingNode acting(policy_);
+  ASSERT_TRUE(acting.good());
+  std::vector<std::string> bodies = kBodies;
+  bodies.insert(bodies.end(), kBodies.begin(), kBodies.end());
+  constexpr int64_t kSteps = 120;
+  struct Run {
+    std::vector<double> returns;
+    std::vector<std::vector<float>> tokens;
+    std::set<int> threads_used;
+  };
+  std::vector<Run> runs;
+  for (int threads : {1, 2, 3}) {
+    SCOPED_TRACE(std::to_string(threads) + " threads");
+    auto o = options(kSteps, 1.0, true);
+    o.envs = bodies;
+    o.threads = threads;
+    o.policy_timeout_ms = 2000;  // a miss here would be a failure, not noise
+    auto b = sim::SimBridge::create(o);
+    ASSERT_TRUE(b.ok()) << b.error;
+    ASSERT_EQ(b.bridge->threads(), threads);
+    const sim::BridgeReport rep = b.bridge->run();
+    ASSERT_EQ(rep.control_steps, kSteps);
+    ASSERT_EQ(rep.threads, threads);
+    Run run;
+    for (size_t r = 0; r < bodies.size(); ++r) {
+      const sim::RobotReport& rr = rep.robots[r];
+      EXPECT_EQ(rr.steps, kSteps) << rr.env;
+      EXPECT_EQ(rr.answered, kSteps) << rr.env;
+      EXPECT_EQ(rr.deadline_misses, 0) << rr.env;
+      EXPECT_EQ(rr.thread, b.bridge->thread_of(static_cast<int>(r)));
+      run.returns.push_back(rr.total_return);
+      const sim::Env& env = b.bridge->env(static_cast<int>(r));
+      run.tokens.emplace_back(static_cast<size_t>(env.limbs() * env.features_per_limb()));
+      env.observe(run.tokens.back().data());
+      run.threads_used.insert(rr.thread);
+    }
+    EXPECT_EQ(run.threads_used.size(), static_cast<size_t>(threads)) << "every thread had robots";
+    runs.push_back(std::move(run));
+  }
+  for (size_t r = 0; r < bodies.size(); ++r) {
+    SCOPED_TRACE(bodies[r]);
+    const double want = closed_loop_return(bodies[r], 40 + r, kSteps, policy_);
+    for (const Run& run : runs) {
+      EXPECT_EQ(run.returns[r], want);
+      EXPECT_EQ(run.tokens[r], runs[0].tokens[r]);
+    }
+  }
+}
+
+// Real time with three threads: each robot published once per control step (its sequence
+// numbers are the steps, so none was stepped twice or skipped: the node's duplicates or gaps would
+// show up as drops), every step ended answered or missed, every answer's arrival at the socket
+// came no later than its handling, and a control step's samples line up.
+TEST_F(BridgeNetns, RealTimeWithAPoolEveryRobotStepsOncePerControlStep) {
+  auto node = start_node();
+  ASSERT_TRUE(node);
+  auto o = options(200, 1.0, false);  // 200 steps, 5 ms deadlines
+  std::vector<std::string> bodies = kBodies;
+  bodies.insert(bodies.end(), kBodies.begin(), kBodies.end());
+  o.envs = bodies;
+  o.threads = 3;
+  o.cpu = 0;
+  auto b = sim::SimBridge::create(o);
+  ASSERT_TRUE(b.ok()) << b.error;
+  const sim::BridgeReport rep = b.bridge->run();
+  EXPECT_EQ(rep.control_steps, 200);
+  EXPECT_EQ(rep.cpus.size(), 3u);
+  EXPECT_EQ(rep.tick_us.size(), 200u);
+  EXPECT_EQ(rep.wake_us.size(), 200u);
+  for (size_t k = 0; k < rep.tick_us.size(); ++k) ASSERT_LE(rep.wake_us[k], rep.tick_us[k]) << k;
+  uint64_t answers = 0;
+  for (const sim::RobotReport& r : rep.robots) {
+    EXPECT_EQ(r.steps, 200) << r.env;
+    EXPECT_EQ(r.answered + r.deadline_misses, r.steps) << r.env;
+    EXPECT_EQ(r.step_us.size(), 200u) << r.env;
+    EXPECT_EQ(r.drops[static_cast<int>(Drop::kDuplicate)], 0u) << r.env;
+    EXPECT_EQ(r.drops[static_cast<int>(Drop::kUnexpectedSequence)], 0u) << r.env;
+    ASSERT_EQ(r.rtt_us.size(), r.arrival_rtt_us.size());
+    for (size_t i = 0; i < r.rtt_us.size(); ++i) {
+      ASSERT_GE(r.arrival_rtt_us[i], 0) << r.env;
+      ASSERT_LE(r.arrival_rtt_us[i], r.rtt_us[i]) << r.env << " answer " << i;
+    }
+    answers += r.rtt_us.size();
+  }
+  EXPECT_GT(answers, 0u);
+  // The node took one observation per robot and step: none twice (the node refuses a repeated
+  // sequence as stale), none skipped but what the kernel dropped at its socket under load.
+  std::this_thread::sleep_for(50ms);  // the last step's observations reach it
+  const node::NodeStats st = node->stats();
+  EXPECT_EQ(st.observation_drops[static_cast<int>(Drop::kStale)], 0u);
+  EXPECT_LE(st.observations, 200 * bodies.size());
+  EXPECT_GE(st.observations + st.input.kernel_drops, 200 * bodies.size());
 }
 
 TEST_F(BridgeNetns, NodeKilledAndRestartedMidRunTheSimHoldsAndControlResumes) {

@@ -72,6 +72,7 @@ class ChildProcess {
     }
   }
   bool running() const { return pid_ > 0; }
+  pid_t pid() const { return pid_; }  // -1 when not running
 
   std::string out() const { return slurp(out_path_); }
   std::string err() const { return slurp(err_path_); }

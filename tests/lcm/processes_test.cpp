@@ -3,14 +3,16 @@
 // random tokens: answers equal Session::act on the same tokens, faults are dropped and counted,
 // SIGTERM stops it cleanly with final stats. sim against serve with several bodies (--json),
 // serve killed (SIGKILL) and restarted mid-run while sim keeps stepping, two nodes on one network
-// (reported by the sim and by both nodes), authenticated control with `amorph keygen` keys, and
-// examples/lcm_round_trip as a robot's controller would run it.
+// (reported by the sim and by both nodes), authenticated control with `amorph keygen` keys, a
+// policy read from standard input (--policy -), and examples/lcm_round_trip as a robot's
+// controller would run it.
 #include <gtest/gtest.h>
 
 #include <filesystem>
 #include <fstream>
 #include <random>
 #include <regex>
+#include <set>
 
 #include <lcm/lcm-cpp.hpp>
 
@@ -149,6 +151,35 @@ TEST_F(Processes, AnswersMixedRobotsLikeSessionActAndStopsCleanly) {
   EXPECT_NE(err.find("calls/s"), std::string::npos) << err;
 }
 
+// --policy -: the policy read from standard input answers as the file does.
+TEST_F(Processes, ServesAPolicyReadFromStandardInput) {
+  ChildProcess serve;
+  // A shell only to connect standard input to the file; exec leaves serve itself as the child.
+  ASSERT_TRUE(serve.start({"/bin/sh", "-c",
+                           "exec \"$0\" serve --policy - --lcm-url \"$1\" --stats-seconds 0.5 "
+                           "< \"$2\"",
+                           kAmorph, testing::kNamespacedUdpm, dir_ + "/actor.amorph"},
+                          dir_ + "/serve.out", dir_ + "/serve.err"));
+  wait_until_started(serve);
+  EXPECT_NE(serve.err().find("amorph serve: standard input ("), std::string::npos) << serve.err();
+  lcm::LCM lcm(testing::kNamespacedUdpm);
+  ASSERT_TRUE(lcm.good());
+  RobotClient client(&lcm, /*own_thread=*/true);
+  int64_t seq = wait_until_serving(client, 99);
+  ASSERT_GT(seq, 0);
+  const int limbs = 7;
+  client.announce(1, limbs, kF);
+  auto tokens = testing::random_tokens(limbs, kF, 31);
+  client.observe(1, seq, limbs, kF, tokens);
+  auto a = client.wait_for(1, seq, 2000ms);
+  ASSERT_TRUE(a.has_value());
+  auto want = direct_act(tokens, limbs);
+  EXPECT_TRUE(testing::all_close(a->actions, want, want.size(), 1e-5, 1e-5));
+  serve.signal(SIGTERM);
+  EXPECT_EQ(serve.wait(3000ms), 0) << serve.err();
+  EXPECT_NE(serve.err().find("stopped on SIGTERM"), std::string::npos) << serve.err();
+}
+
 #ifdef AMORPH_EXAMPLE_ROUND_TRIP
 TEST_F(Processes, TheRoundTripExampleIsAnswered) {
   ChildProcess serve;
@@ -198,6 +229,8 @@ TEST_F(Processes, RefusesABadPolicyFileAndAnUnusableUrl) {
 struct SimRobot {
   std::string env;
   double steps = -1, answered = -1, misses = -1, rtt_p50 = -1, rtt_p99 = -1, rtt_max = -1;
+  double arrival_p50 = -1, arrival_max = -1, step_samples = -1;
+  int thread = -1;
   bool rtt_null = false;
 };
 
@@ -232,6 +265,12 @@ std::vector<SimRobot> parse_sim_json(const std::string& out) {
     r.rtt_p50 = json_number(obj, "rtt_p50_us", &r.rtt_null);
     r.rtt_p99 = json_number(obj, "rtt_p99_us");
     r.rtt_max = json_number(obj, "rtt_max_us");
+    if (!r.rtt_null) {
+      r.arrival_p50 = json_number(obj, "arrival_rtt_p50_us");
+      r.arrival_max = json_number(obj, "arrival_rtt_max_us");
+    }
+    r.step_samples = json_number(obj, "step_samples");
+    r.thread = static_cast<int>(json_number(obj, "thread"));
     json_number(obj, "return");
     robots.push_back(r);
   }
@@ -255,10 +294,12 @@ TEST_F(Processes, SimJsonAgainstServeWithSeveralBodies) {
     // Lockstep: every step answered, whatever the machine's load.
     ChildProcess sim;
     start_sim(sim, {"--envs", joined(kBodies), "--rate", "200", "--seconds", "1", "--lockstep",
-                    "--policy-timeout-ms", "2000"});
+                    "--policy-timeout-ms", "2000", "--sim-threads", "2"});
     ASSERT_EQ(sim.wait(60000ms), 0) << sim.err();
     const auto robots = parse_sim_json(sim.out());
     ASSERT_EQ(robots.size(), kBodies.size()) << sim.out();
+    EXPECT_EQ(json_number(sim.out(), "sim_threads"), 2);
+    std::set<int> threads;
     for (size_t i = 0; i < robots.size(); ++i) {
       EXPECT_EQ(robots[i].env, kBodies[i]);
       EXPECT_EQ(robots[i].steps, 200) << robots[i].env;
@@ -267,7 +308,14 @@ TEST_F(Processes, SimJsonAgainstServeWithSeveralBodies) {
       EXPECT_GT(robots[i].rtt_p50, 0) << robots[i].env;
       EXPECT_LE(robots[i].rtt_p50, robots[i].rtt_p99);
       EXPECT_LE(robots[i].rtt_p99, robots[i].rtt_max);
+      // Each answer arrives at the socket before the loop handles it, so every order statistic
+      // of the arrival times is at most the handling one's.
+      EXPECT_LE(robots[i].arrival_p50, robots[i].rtt_p50) << robots[i].env;
+      EXPECT_LE(robots[i].arrival_max, robots[i].rtt_max) << robots[i].env;
+      EXPECT_EQ(robots[i].step_samples, 200) << robots[i].env;
+      threads.insert(robots[i].thread);
     }
+    EXPECT_EQ(threads, (std::set<int>{0, 1})) << "both stepping threads had robots";
   }
   {
     // Real time at 200 Hz: the summary adds up; most steps are answered in time even on a
@@ -279,6 +327,8 @@ TEST_F(Processes, SimJsonAgainstServeWithSeveralBodies) {
     EXPECT_NE(sim.err().find("amorph sim: 1 s | step "), std::string::npos) << sim.err();
     EXPECT_NE(sim.err().find("amorph sim: 2 s | step "), std::string::npos) << sim.err();
     EXPECT_NE(sim.err().find(" of 500 | misses "), std::string::npos) << sim.err();
+    EXPECT_NE(sim.err().find(", last second "), std::string::npos) << sim.err();
+    EXPECT_NE(sim.err().find(" | arrival p50 "), std::string::npos) << sim.err();
     const auto robots = parse_sim_json(sim.out());
     ASSERT_EQ(robots.size(), kBodies.size()) << sim.out();
     for (const SimRobot& r : robots) {
@@ -491,6 +541,20 @@ TEST_F(Processes, SimRefusesBadArgumentsAndStopsEarlyOnSigint) {
     ChildProcess sim;
     start_sim(sim, {"--envs", "hopper_3", rate_or_prio, std::string(rate_or_prio) == "--rate" ? "0" : "-1"});
     EXPECT_EQ(sim.wait(10000ms), 2) << rate_or_prio;
+  }
+  for (const std::vector<std::string> bad :
+       {std::vector<std::string>{"--sim-threads", "257"}, {"--sim-threads", "-1"}, {"--cpu", "-2"}}) {
+    ChildProcess sim;
+    std::vector<std::string> args = {"--envs", "hopper_3"};
+    args.insert(args.end(), bad.begin(), bad.end());
+    start_sim(sim, args);
+    EXPECT_EQ(sim.wait(10000ms), 2) << bad[0] << " " << bad[1];
+  }
+  {
+    ChildProcess sim;
+    start_sim(sim, {"--envs", "hopper_3", "--sim-threads", "300"});
+    sim.wait(10000ms);
+    EXPECT_NE(sim.err().find("must be in 0..256"), std::string::npos) << sim.err();
   }
   {
     ChildProcess sim;

@@ -1,7 +1,9 @@
 // The node's own udpm reader (amorph/node/udpm_receiver.h) against LCM's sender, inside a network
 // namespace of the test's own: what LCM publishes arrives byte for byte, short or fragmented;
 // every datagram that is not a whole message on our channels is counted by reason; the URL
-// parser. The truth is LCM itself: its publish() writes the framing this reader parses.
+// parser. The truth is LCM itself: its publish() writes the framing this reader parses, and its
+// receive path reads what our own sender (UdpmSender) writes. The kernel's arrival times come
+// with each message.
 #include <arpa/inet.h>
 #include <gtest/gtest.h>
 #include <sys/socket.h>
@@ -14,7 +16,9 @@
 
 #include <lcm/lcm-cpp.hpp>
 
+#include "amorph/clock.h"
 #include "amorph/node/udpm_receiver.h"
+#include "amorph/node/udpm_sender.h"
 #include "lcm/netns.h"
 
 namespace amorph::node {
@@ -190,6 +194,85 @@ TEST_F(UdpmReceiverTest, AFloodIsCountedToTheLastDatagram) {
   EXPECT_EQ(s.messages, s.datagrams);
 }
 
+// UdpmSender writes LCM's short-message datagram: LCM's own receive path (a subscription on an
+// LCM instance, nothing of ours) and this reader both get the bytes, on the right channel; a
+// message that does not fit one datagram is refused, nothing sent.
+TEST_F(UdpmReceiverTest, WhatOurSenderSendsLcmReceivesByteForByte) {
+  std::string error;
+  auto sender = UdpmSender::open(address_, &error);
+  ASSERT_TRUE(sender) << error;
+  std::vector<std::pair<std::string, std::vector<uint8_t>>> heard;
+  struct Listener {
+    std::vector<std::pair<std::string, std::vector<uint8_t>>>* heard;
+    void on(const lcm::ReceiveBuffer* rbuf, const std::string& channel) {
+      const auto* p = static_cast<const uint8_t*>(rbuf->data);
+      heard->push_back({channel, std::vector<uint8_t>(p, p + rbuf->data_size)});
+    }
+  } listener{&heard};
+  lcm::Subscription* sub = lcm_->subscribe("AMORPH_.*", &Listener::on, &listener);
+  ASSERT_TRUE(sub);
+  const std::vector<size_t> sizes = {1, 620, 2520, UdpmSender::kMaxShortPayload - 9};
+  std::vector<std::vector<uint8_t>> sent;
+  for (size_t i = 0; i < sizes.size(); ++i) {
+    sent.push_back(random_bytes(sizes[i], 40 + static_cast<uint32_t>(i)));
+    ASSERT_TRUE(sender->send(i % 2 ? "AMORPH_B" : "AMORPH_A", sent[i].data(), sent[i].size())) << i;
+    std::this_thread::sleep_for(5ms);
+  }
+  // One byte too many for a datagram with this channel name: refused, and nothing goes out.
+  const auto too_big = random_bytes(UdpmSender::kMaxShortPayload - 8, 9);
+  EXPECT_FALSE(sender->send("AMORPH_A", too_big.data(), too_big.size()));
+  drain_until(sent.size());
+  const auto end = std::chrono::steady_clock::now() + 2s;
+  while (heard.size() < sent.size() && std::chrono::steady_clock::now() < end) lcm_->handleTimeout(50);
+  lcm_->unsubscribe(sub);
+  ASSERT_EQ(heard.size(), sent.size());
+  ASSERT_EQ(got_.size(), sent.size());
+  for (size_t i = 0; i < sent.size(); ++i) {
+    EXPECT_EQ(heard[i].first, i % 2 ? "AMORPH_B" : "AMORPH_A") << i;
+    EXPECT_EQ(heard[i].second, sent[i]) << "LCM's receiver, message " << i;
+    EXPECT_EQ(got_[i].channel, static_cast<int>(i % 2));
+    EXPECT_EQ(got_[i].bytes, sent[i]) << "our receiver, message " << i;
+  }
+  EXPECT_EQ(receiver_->stats().messages, sent.size()) << "the refused one was never sent";
+}
+
+// arrival_ns() is when the datagram reached the socket, not when it was read: a message read
+// 30 ms after it was sent says it came within the send call (up to the error of relating the
+// kernel's wall-clock stamp to CLOCK_MONOTONIC, far under a millisecond).
+TEST_F(UdpmReceiverTest, EachMessageSaysWhenItArrived) {
+  constexpr int64_t kClockSlackNs = 1'000'000;
+  std::vector<int64_t> arrived, handled;
+  std::string error;
+  std::unique_ptr<UdpmReceiver> r;
+  r = UdpmReceiver::open(
+      address_, {"AMORPH_T"}, 1000,
+      [&](int, const uint8_t*, size_t) {
+        arrived.push_back(r->arrival_ns());
+        handled.push_back(monotonic_ns());
+      },
+      &error);
+  ASSERT_TRUE(r) << error;
+  const auto payload = random_bytes(64, 2);
+  std::vector<int64_t> before, after;
+  for (int i = 0; i < 5; ++i) {
+    before.push_back(monotonic_ns());
+    ASSERT_EQ(lcm_->publish("AMORPH_T", payload.data(), 64), 0);
+    after.push_back(monotonic_ns());
+    std::this_thread::sleep_for(30ms);
+  }
+  for (int i = 0; i < 100 && arrived.size() < 5; ++i) {
+    r->drain();
+    std::this_thread::sleep_for(1ms);
+  }
+  ASSERT_EQ(arrived.size(), 5u);
+  for (size_t i = 0; i < 5; ++i) {
+    EXPECT_GE(arrived[i], before[i] - kClockSlackNs) << i;
+    EXPECT_LE(arrived[i], after[i] + kClockSlackNs) << i;
+    EXPECT_LT(arrived[i], handled[i]) << i;
+  }
+  EXPECT_EQ(r->arrival_ns(), 0) << "outside a handler call there is no message";
+}
+
 TEST(UdpmUrl, IsParsedLikeLcmsAndRefusedWhenWrong) {
   UdpmAddress a;
   std::string error;
@@ -199,13 +282,17 @@ TEST(UdpmUrl, IsParsedLikeLcmsAndRefusedWhenWrong) {
   EXPECT_STREQ(text, "239.1.2.3");
   EXPECT_EQ(a.port, 5000);
   EXPECT_EQ(a.recv_buf_size, 4096);
+  EXPECT_EQ(a.ttl, 0);
+  ASSERT_TRUE(parse_udpm_url("udpm://239.1.2.3:5000?ttl=1", &a, &error));
+  EXPECT_EQ(a.ttl, 1);
   ASSERT_TRUE(parse_udpm_url("udpm://", &a, &error));
   inet_ntop(AF_INET, &a.group, text, sizeof text);
   EXPECT_STREQ(text, "239.255.76.67");
   EXPECT_EQ(a.port, 7667);
   for (const char* bad : {"memq://", "udpm://10.0.0.1:7667", "udpm://239.1.2.3:0",
                           "udpm://239.1.2.3:70000", "udpm://nonsense", "udpm://239.1.2.3:7x",
-                          "udpm://239.1.2.3:7667?recv_buf_size=-1"}) {
+                          "udpm://239.1.2.3:7667?recv_buf_size=-1", "udpm://239.1.2.3:7667?ttl=256",
+                          "udpm://239.1.2.3:7667?ttl=x"}) {
     EXPECT_FALSE(parse_udpm_url(bad, &a, &error)) << bad;
     EXPECT_FALSE(error.empty()) << bad;
   }

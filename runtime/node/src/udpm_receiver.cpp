@@ -5,6 +5,8 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <time.h>
+
 #include <cerrno>
 #include <cstring>
 
@@ -81,7 +83,15 @@ bool parse_udpm_url(const std::string& url, UdpmAddress* out, std::string* error
         return false;
       }
       a.recv_buf_size = static_cast<int>(v);
-    }  // ttl and transmit_only concern the sender: LCM's
+    } else if (kv.rfind("ttl=", 0) == 0) {
+      char* end = nullptr;
+      const long v = std::strtol(kv.c_str() + 4, &end, 10);
+      if (*end != '\0' || v < 0 || v > 255) {
+        *error = "bad ttl in '" + printable(kv, 64) + "'";
+        return false;
+      }
+      a.ttl = static_cast<int>(v);
+    }  // transmit_only concerns LCM's own receive thread
   }
   *out = a;
   return true;
@@ -121,6 +131,9 @@ std::unique_ptr<UdpmReceiver> UdpmReceiver::open(const UdpmAddress& address,
   // The kernel's count of datagrams it dropped at this socket, with every datagram read.
   if (setsockopt(r->fd_, SOL_SOCKET, SO_RXQ_OVFL, &one, sizeof one) != 0)
     return fail("SO_RXQ_OVFL");
+  // The kernel's receive time of every datagram, for arrival_ns().
+  if (setsockopt(r->fd_, SOL_SOCKET, SO_TIMESTAMPNS, &one, sizeof one) != 0)
+    return fail("SO_TIMESTAMPNS");
   if (address.recv_buf_size > 0 &&
       setsockopt(r->fd_, SOL_SOCKET, SO_RCVBUF, &address.recv_buf_size,
                  sizeof address.recv_buf_size) != 0)
@@ -158,7 +171,7 @@ int UdpmReceiver::drain(int max_batches) {
   mmsghdr headers[kBatch];
   iovec iov[kBatch];
   sockaddr_in from[kBatch];
-  alignas(cmsghdr) char control[kBatch][CMSG_SPACE(sizeof(uint32_t))];
+  alignas(cmsghdr) char control[kBatch][CMSG_SPACE(sizeof(uint32_t)) + CMSG_SPACE(sizeof(timespec))];
   int total = 0;
   for (int batch = 0; batch < max_batches; ++batch) {
     for (int i = 0; i < kBatch; ++i) {
@@ -174,9 +187,22 @@ int UdpmReceiver::drain(int max_batches) {
     const int n = ::recvmmsg(fd_, headers, kBatch, MSG_DONTWAIT, nullptr);
     if (n <= 0) break;
     counters_.datagrams.fetch_add(static_cast<uint64_t>(n), std::memory_order_relaxed);
+    // The kernel stamps in CLOCK_REALTIME; this is how far it is ahead of CLOCK_MONOTONIC now.
+    timespec real{}, mono{};
+    clock_gettime(CLOCK_REALTIME, &real);
+    clock_gettime(CLOCK_MONOTONIC, &mono);
+    const int64_t real_minus_mono = (static_cast<int64_t>(real.tv_sec) - mono.tv_sec) * 1'000'000'000 +
+                                    (real.tv_nsec - mono.tv_nsec);
     for (int i = 0; i < n; ++i) {
       const msghdr& h = headers[i].msg_hdr;
+      arrival_ns_ = 0;
       for (cmsghdr* c = CMSG_FIRSTHDR(&h); c; c = CMSG_NXTHDR(const_cast<msghdr*>(&h), c)) {
+        if (c->cmsg_level == SOL_SOCKET && c->cmsg_type == SCM_TIMESTAMPNS) {
+          timespec stamp{};
+          std::memcpy(&stamp, CMSG_DATA(c), sizeof stamp);
+          arrival_ns_ = static_cast<int64_t>(stamp.tv_sec) * 1'000'000'000 + stamp.tv_nsec -
+                        real_minus_mono;
+        }
         if (c->cmsg_level == SOL_SOCKET && c->cmsg_type == SO_RXQ_OVFL) {
           uint32_t overflow = 0;
           std::memcpy(&overflow, CMSG_DATA(c), sizeof overflow);
@@ -188,6 +214,7 @@ int UdpmReceiver::drain(int max_batches) {
       on_datagram(static_cast<const uint8_t*>(iov[i].iov_base), headers[i].msg_len,
                   (h.msg_flags & MSG_TRUNC) != 0, from[i]);
     }
+    arrival_ns_ = 0;
     total += n;
     if (n < kBatch) break;
   }
@@ -340,6 +367,7 @@ class UdpmInput final : public MessageInput {
   int drain() override { return receiver_->drain(); }
   UdpmStats stats() const override { return receiver_->stats(); }
   bool counts_datagrams() const override { return true; }
+  int64_t arrival_ns() const override { return receiver_->arrival_ns(); }
 
  private:
   std::unique_ptr<UdpmReceiver> receiver_;
@@ -371,6 +399,7 @@ class LcmInput final : public MessageInput {
   }
   UdpmStats stats() const override { return {}; }
   bool counts_datagrams() const override { return false; }
+  int64_t arrival_ns() const override { return 0; }
 
  private:
   struct Subscription {

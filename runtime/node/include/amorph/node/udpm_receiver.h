@@ -18,6 +18,11 @@
 // message, or the fragment that completes one; the earlier fragments are `fragments_used`), or
 // under the reason it went no further. The kernel's drops at this socket (receive buffer full)
 // are its running count (SO_RXQ_OVFL), which arrives with the next datagram read.
+// Arrival times: the kernel stamps every datagram it queues on the socket (SO_TIMESTAMPNS, in
+// CLOCK_REALTIME); arrival_ns() gives that time in CLOCK_MONOTONIC during the handler call, so a
+// receiver that was busy when the message came can still tell when it came (the sim bridge's
+// arrival round trip). The two clocks are related by one pair of readings per recvmmsg, so a
+// step of the wall clock between a datagram's arrival and its read misplaces that one time.
 //
 // Cost: open() allocates kBatch datagram buffers of 64 KiB and kPartialMessages reassembly buffers
 // of max_message_bytes; drain() allocates nothing. Thread model: one thread drains; stats() may
@@ -45,6 +50,7 @@ struct UdpmAddress {
   in_addr group{};
   uint16_t port = 0;       // host order
   int recv_buf_size = 0;   // SO_RCVBUF to ask for (0: the kernel's default)
+  int ttl = 0;             // multicast hops for a sender (UdpmSender); LCM's default is 0
 };
 // True for "udpm://..." URLs. parse_udpm_url fills *out or says what is wrong; LCM's defaults
 // (239.255.76.67:7667) stand for a missing group or port.
@@ -84,6 +90,9 @@ class UdpmReceiver {
   // Reads and handles every datagram waiting, without blocking, at most max_batches recvmmsg
   // calls; returns the datagrams read.
   int drain(int max_batches = 64);
+  // During a handler call: when the datagram that completed the message reached the socket [ns,
+  // CLOCK_MONOTONIC], from the kernel's timestamp; 0 when the kernel gave none.
+  int64_t arrival_ns() const { return arrival_ns_; }
   UdpmStats stats() const;
 
   UdpmReceiver(const UdpmReceiver&) = delete;
@@ -105,6 +114,7 @@ class UdpmReceiver {
   std::unique_ptr<Partial[]> partials_;
   uint64_t partial_clock_ = 0;
   uint32_t last_overflow_ = 0;
+  int64_t arrival_ns_ = 0;
   struct Counters {
     std::atomic<uint64_t> datagrams{0}, messages{0}, fragments_used{0}, not_lcm{0},
         other_channel{0}, too_large{0}, fragments_dropped{0}, kernel_drops{0};
@@ -131,6 +141,9 @@ class MessageInput {
   virtual int drain() = 0;         // handles what is waiting now, never blocks; messages handled
   virtual UdpmStats stats() const = 0;  // the udpm path's counts; zeros on LCM's (it keeps none)
   virtual bool counts_datagrams() const = 0;  // true on the udpm path
+  // During a handler call: when the message reached the socket [ns, CLOCK_MONOTONIC] on the udpm
+  // path (UdpmReceiver::arrival_ns); 0 on LCM's, which does not say.
+  virtual int64_t arrival_ns() const = 0;
 };
 
 }  // namespace amorph::node
