@@ -1,5 +1,5 @@
 // amorph curves --runs DIR[,DIR...] --out FILE.svg [--labels A,B,...] [--title T] [--json]:
-// several training runs in one picture, against wall-clock minutes.
+// several training runs in one picture, against wall-clock minutes or env steps (--x).
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -19,15 +19,24 @@ int run_curves(int argc, char** argv) {
       "amorph curves",
       "Draw several training runs in one SVG: per run, the deterministic evaluations\n"
       "(DIR/eval.csv, written with --eval-every) averaged over its training envs, against the\n"
-      "run's training wall-clock minutes (DIR/metrics.csv). Which learns faster per hour.",
+      "run's training wall-clock minutes (DIR/metrics.csv; which learns faster per hour) or,\n"
+      "with --x steps, its env steps (which learns more from the same data).",
       "Each run's own DIR/learning_curve.svg shows it per env against env steps. --json\n"
       "prints every point (round, total_steps, wall_minutes, mean_return, stderr_return).");
   args.option("--runs", "DIR,DIR,...", "run directories of amorph train", "", true);
   args.option("--labels", "A,B,...", "one legend label per run (default: the directory names)");
   args.option("--out", "FILE.svg|-", "the picture to write ('-': standard output)", "", true);
-  args.option("--title", "TEXT", "the picture's title", "training runs against wall-clock time");
+  args.option("--title", "TEXT",
+              "the picture's title (default: training runs against wall-clock time, or env steps)");
+  args.option("--x", "minutes|steps",
+              "the x axis: training wall-clock minutes (which learns faster per hour) or env "
+              "steps (which learns more from the same data)",
+              "minutes");
   args.flag("--json", "also print the points as JSON on stdout");
   if (!args.parse(argc, argv)) return args.exit_code();
+  const std::string x = args.str("--x");
+  if (x != "minutes" && x != "steps")
+    return args.usage_error("--x must be minutes or steps, not '" + x + "'");
   const std::vector<std::string> dirs = args.string_list("--runs");
   std::vector<std::string> labels =
       args.has("--labels") ? args.string_list("--labels") : std::vector<std::string>();
@@ -53,7 +62,12 @@ int run_curves(int argc, char** argv) {
                    dirs[i].c_str());
     runs.push_back(std::move(run));
   }
-  const std::string svg = trainer::runs_comparison_svg(runs, args.str("--title"));
+  const std::string svg = trainer::runs_comparison_svg(
+      runs,
+      args.has("--title") ? args.str("--title")
+      : x == "steps"      ? "training runs against env steps"
+                          : "training runs against wall-clock time",
+      x == "steps" ? trainer::CurveAxis::kEnvSteps : trainer::CurveAxis::kWallMinutes);
   std::string error;
   const std::string out = args.str("--out");
   if (is_stdio(out) ? !write_output(out, svg, &error)

@@ -219,6 +219,14 @@ TEST(Td3Cli, ResumeKeepsTheRunsScheduleUnlessGivenAgain) {
   EXPECT_NE(r.output.find("gone/metrics.csv"), std::string::npos) << r.output;
   r = run_command(kAmorph + " curves --runs " + dir + " --labels a,b --out " + dir + "/x.svg");
   EXPECT_EQ(r.status, 2) << r.output;
+  // Against env steps: the axis and the default title say so; an unknown axis is refused.
+  r = run_command(kAmorph + " curves --runs " + dir + " --x steps --out " + dir + "/steps.svg");
+  ASSERT_EQ(r.status, 0) << r.output;
+  const std::string by_steps = slurp(dir + "/steps.svg");
+  EXPECT_NE(by_steps.find(">env steps<"), std::string::npos);
+  EXPECT_NE(by_steps.find("training runs against env steps"), std::string::npos);
+  r = run_command(kAmorph + " curves --runs " + dir + " --x hours --out " + dir + "/x.svg");
+  EXPECT_EQ(r.status, 2) << r.output;
   std::filesystem::remove_all(dir);
 }
 

@@ -292,29 +292,35 @@ std::vector<RunCurvePoint> run_eval_curve(const RunLogs& run) {
   return points;
 }
 
-std::string runs_comparison_svg(const std::vector<RunLogs>& runs, const std::string& title) {
+std::string runs_comparison_svg(const std::vector<RunLogs>& runs, const std::string& title,
+                                CurveAxis axis) {
+  const bool by_steps = axis == CurveAxis::kEnvSteps;
+  // A point's x, NaN where it has none (an eval row without its metrics row has no minutes).
+  auto x_of = [&](const RunCurvePoint& p) {
+    return by_steps ? static_cast<double>(p.total_steps) : p.wall_minutes;
+  };
   std::vector<std::vector<RunCurvePoint>> curves;
   Bounds b;
   for (const RunLogs& run : runs) {
     curves.push_back(run_eval_curve(run));
     for (const RunCurvePoint& p : curves.back())
-      if (std::isfinite(p.wall_minutes)) {
-        b.extend(p.wall_minutes, p.mean_return - p.stderr_return);
-        b.extend(p.wall_minutes, p.mean_return + p.stderr_return);
+      if (std::isfinite(x_of(p))) {
+        b.extend(x_of(p), p.mean_return - p.stderr_return);
+        b.extend(x_of(p), p.mean_return + p.stderr_return);
       }
   }
   const PlotFrame f(b.x_max, b.y_min, b.y_max);
   std::ostringstream o;
-  f.begin(o, title, "training wall-clock minutes",
+  f.begin(o, title, by_steps ? "env steps" : "training wall-clock minutes",
           "deterministic return, mean over training envs");
   for (size_t k = 0; k < runs.size(); ++k) {
     const char* colour = palette_colour(k);
     std::vector<double> xs, ys;
     for (const RunCurvePoint& p : curves[k]) {
-      if (!std::isfinite(p.wall_minutes)) continue;
-      xs.push_back(p.wall_minutes);
+      if (!std::isfinite(x_of(p))) continue;
+      xs.push_back(x_of(p));
       ys.push_back(p.mean_return);
-      f.dot(o, p.wall_minutes, p.mean_return, p.stderr_return, colour,
+      f.dot(o, x_of(p), p.mean_return, p.stderr_return, colour,
             runs[k].label + ": " + fixed(p.mean_return, 1) + " +- " +
                 fixed(p.stderr_return, 1) + " at " + fixed(p.wall_minutes, 1) + " min (step " +
                 std::to_string(p.total_steps) + ")");

@@ -112,9 +112,15 @@ struct RunCurvePoint {
 };
 std::vector<RunCurvePoint> run_eval_curve(const RunLogs& run);
 
-// Several runs against training wall-clock minutes, one colour each: which learns faster per
-// hour on this machine. Each run's points are run_eval_curve's; a dot's <title> gives its numbers.
-std::string runs_comparison_svg(const std::vector<RunLogs>& runs, const std::string& title);
+// What a comparison's x axis counts.
+enum class CurveAxis {
+  kWallMinutes,  // training wall-clock minutes: which learns faster per hour on this machine
+  kEnvSteps,     // env steps: which learns more from the same data
+};
+// Several runs in one picture, one colour each. Each run's points are run_eval_curve's; a dot's
+// <title> gives its numbers.
+std::string runs_comparison_svg(const std::vector<RunLogs>& runs, const std::string& title,
+                                CurveAxis axis = CurveAxis::kWallMinutes);
 
 // Reads a whole metrics.csv or eval.csv (header checked; a last line cut short is skipped).
 // False and *error naming the file and line when it cannot be read or parsed.
