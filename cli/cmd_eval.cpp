@@ -10,6 +10,7 @@
 #include "amorph/trainer/train_config.h"
 #include "args.h"
 #include "commands.h"
+#include "text.h"
 #include "json.h"
 #include "precision_option.h"
 #include "stdio_paths.h"
@@ -22,11 +23,6 @@ namespace {
 // seed an int64), not choices.
 constexpr double kMaxEpisodes = 1e5, kMaxEpisodeSteps = 1e8, kMaxSeed = 1e18;
 
-std::string join(const std::vector<std::string>& v) {
-  std::string s;
-  for (size_t i = 0; i < v.size(); ++i) s += (i ? ", " : "") + v[i];
-  return s;
-}
 
 }  // namespace
 

@@ -36,6 +36,7 @@
 #include "args.h"
 #include "child_process.h"
 #include "commands.h"
+#include "text.h"
 
 namespace amorph::cli {
 namespace {
@@ -66,19 +67,6 @@ void on_signal(int sig) {
 }
 
 // ---- small helpers --------------------------------------------------------------------------
-
-std::string dashed(const std::string& key) {
-  std::string s = "--" + key;
-  for (char& c : s)
-    if (c == '_') c = '-';
-  return s;
-}
-
-std::string join(const std::vector<std::string>& v, const char* sep = ", ") {
-  std::string s;
-  for (size_t i = 0; i < v.size(); ++i) s += (i ? sep : "") + v[i];
-  return s;
-}
 
 // The cores this process may run on (its affinity mask: under mpirun or taskset, its share).
 int usable_cores() {

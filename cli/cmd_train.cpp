@@ -22,6 +22,7 @@
 #endif
 #include "args.h"
 #include "commands.h"
+#include "text.h"
 #include "json.h"
 #include "version.h"
 
@@ -41,18 +42,6 @@ void on_signal(int sig) {
   ::signal(sig, SIG_DFL);
 }
 
-std::string dashed(const std::string& key) {
-  std::string s = "--" + key;
-  for (char& c : s)
-    if (c == '_') c = '-';
-  return s;
-}
-
-std::string join(const std::vector<std::string>& v, const char* sep = ", ") {
-  std::string s;
-  for (size_t i = 0; i < v.size(); ++i) s += (i ? sep : "") + v[i];
-  return s;
-}
 
 void field_json(Json& j, const trainer::ConfigField& f) {
   using Kind = trainer::ConfigField::Kind;

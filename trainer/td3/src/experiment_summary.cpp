@@ -31,17 +31,8 @@ namespace {
 
 // ---- CSV through a row type's columns() table ----------------------------------------------
 
-std::string quote(const std::string& s) {
-  if (s.find_first_of(",\"\n") == std::string::npos) return s;
-  std::string q = "\"";
-  for (char c : s) {
-    if (c == '"') q += '"';
-    q += c;
-  }
-  return q + "\"";
-}
 
-std::string format_field(const std::string& v) { return quote(v); }
+std::string format_field(const std::string& v) { return csv_quote(v); }
 std::string format_field(double v) {
   char buf[40];
   std::snprintf(buf, sizeof buf, "%.9g", v);  // what metrics.csv and amorph eval --json print

@@ -17,15 +17,6 @@ namespace amorph::trainer {
 
 namespace {
 
-std::string quote(const std::string& s) {
-  if (s.find_first_of(",\"\n") == std::string::npos) return s;
-  std::string q = "\"";
-  for (char c : s) {
-    if (c == '"') q += '"';
-    q += c;
-  }
-  return q + "\"";
-}
 
 std::string num(double v) {
   char buf[40];
@@ -49,6 +40,16 @@ bool to_real(const std::string& s, double* v) {
 }
 
 }  // namespace
+
+std::string csv_quote(const std::string& s) {
+  if (s.find_first_of(",\"\n") == std::string::npos) return s;
+  std::string q = "\"";
+  for (char c : s) {
+    if (c == '"') q += '"';
+    q += c;
+  }
+  return q + "\"";
+}
 
 bool split_csv(const std::string& line, std::vector<std::string>* fields) {
   fields->clear();
@@ -87,7 +88,7 @@ std::string csv_header(const EvalRow*) {
 }
 
 std::string csv_line(const MetricsRow& r) {
-  return std::to_string(r.round) + "," + std::to_string(r.total_steps) + "," + quote(r.env) +
+  return std::to_string(r.round) + "," + std::to_string(r.total_steps) + "," + csv_quote(r.env) +
          "," + num(r.episode_return) + "," + std::to_string(r.episode_length) + "," +
          std::to_string(r.counted_length) + "," + std::to_string(r.transitions) + "," +
          num(r.critic_loss) + "," + num(r.actor_loss) + "," + std::to_string(r.updates) + "," +
@@ -95,7 +96,7 @@ std::string csv_line(const MetricsRow& r) {
 }
 
 std::string csv_line(const EvalRow& r) {
-  return std::to_string(r.round) + "," + std::to_string(r.total_steps) + "," + quote(r.env) +
+  return std::to_string(r.round) + "," + std::to_string(r.total_steps) + "," + csv_quote(r.env) +
          "," + std::to_string(r.episodes) + "," + num(r.mean_return) + "," +
          num(r.stderr_return) + "," + num(r.mean_length);
 }

@@ -85,6 +85,9 @@ bool parse_csv_line(const std::string& line, MetricsRow* row);
 bool parse_csv_line(const std::string& line, EvalRow* row);
 // Splits one CSV line into fields (quotes as RFC 4180); false on an unterminated quote.
 bool split_csv(const std::string& line, std::vector<std::string>* fields);
+// One CSV field as split_csv reads it back: in quotes (inner quotes doubled) when it holds a
+// comma, a quote or a newline, else as it is.
+std::string csv_quote(const std::string& field);
 
 // An SVG picture of the learning curves: per env, its first-episode return against total env
 // steps (faint), smoothed with a Hann window over neighbouring rounds (solid), one colour per
