@@ -58,6 +58,7 @@ export DEBIAN_FRONTEND=noninteractive
 start=$SECONDS
 # The tests qemu cannot run (the header says why).
 unemulated='^(UdpmReceiverTest\.|Processes\.AnswersMixedRobots|Processes\.TheRoundTripExample'
+unemulated+='|Processes\.ServesAPolicyReadFromStandardInput'
 unemulated+='|NodeMemq\.RobotSlotsGoToAnnouncedRobotsAndAreReclaimed'
 unemulated+='|NodeMemq\.SquattersCannotStarve)'
 
