@@ -29,6 +29,7 @@
 #include "args.h"
 #include "commands.h"
 #include "json.h"
+#include "node_text.h"
 #include "lcm_log.h"
 #include "stdio_paths.h"
 
@@ -115,29 +116,6 @@ double median_abs(uint64_t zero_values, std::vector<float> nonzero) {
   if (rank <= zero_values) return 0;
   std::sort(nonzero.begin(), nonzero.end());
   return nonzero[rank - zero_values - 1];
-}
-
-std::string hex_id(int64_t id) {
-  char text[20];
-  std::snprintf(text, sizeof text, "%016llx", static_cast<unsigned long long>(id));
-  return text;
-}
-
-std::string drop_text(const uint64_t (&counts)[kDropReasons]) {
-  std::string s;
-  for (int i = 1; i < kDropReasons; ++i) {
-    if (!counts[i]) continue;
-    if (!s.empty()) s += ", ";
-    s += std::string(node::to_string(static_cast<Drop>(i))) + " " + std::to_string(counts[i]);
-  }
-  return s.empty() ? "none" : s;
-}
-
-void drop_json(Json& j, const uint64_t (&counts)[kDropReasons]) {
-  j.begin_object();
-  for (int i = 1; i < kDropReasons; ++i)
-    if (counts[i]) j.field(node::to_string(static_cast<Drop>(i)), counts[i]);
-  j.end_object();
 }
 
 class Replay {
@@ -574,15 +552,15 @@ void Replay::print_text(const std::string& log, const std::string& policy) const
               static_cast<unsigned long long>(all.unanswered),
               static_cast<unsigned long long>(all.unmatched_actions));
   std::string nodes;
-  for (int64_t id : node_ids_) nodes += (nodes.empty() ? "" : ", ") + hex_id(id);
+  for (int64_t id : node_ids_) nodes += (nodes.empty() ? "" : ", ") + node_id_text(id);
   std::printf("calls: %llu recorded act_batch calls redone (%llu robot by robot: held in part); "
               "node%s %s\n",
               static_cast<unsigned long long>(calls_),
               static_cast<unsigned long long>(partial_calls_), node_ids_.size() == 1 ? "" : "s",
               nodes.empty() ? "none" : nodes.c_str());
   std::printf("refused messages: observations %s | actions %s | announcements %s\n",
-              drop_text(observation_drops_).c_str(), drop_text(action_drops_).c_str(),
-              drop_text(announcement_drops_).c_str());
+              drops_text(observation_drops_).c_str(), drops_text(action_drops_).c_str(),
+              drops_text(announcement_drops_).c_str());
   const uint64_t refused = total(&RobotStats::refused), wrong = total(&RobotStats::wrong_limbs);
   if (refused) {
     std::string why;
@@ -651,15 +629,15 @@ void Replay::print_json(const std::string& log, const std::string& policy) const
   j.field("unmatched_actions", total(&RobotStats::unmatched_actions));
   j.field("calls", calls_).field("partial_calls", partial_calls_);
   j.key("node_ids").begin_array();
-  for (int64_t id : node_ids_) j.value(hex_id(id));
+  for (int64_t id : node_ids_) j.value(node_id_text(id));
   j.end_array();
   j.key("dropped").begin_object();
   j.key("observations");
-  drop_json(j, observation_drops_);
+  drops_json(j, observation_drops_);
   j.key("actions");
-  drop_json(j, action_drops_);
+  drops_json(j, action_drops_);
   j.key("announcements");
-  drop_json(j, announcement_drops_);
+  drops_json(j, announcement_drops_);
   j.end_object();
   j.field("pass", passed());
   j.end_object();

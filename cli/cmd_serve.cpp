@@ -14,6 +14,7 @@
 #include "args.h"
 #include "auth_key.h"
 #include "commands.h"
+#include "node_text.h"
 #include "percentiles.h"
 #include "precision_option.h"
 #include "stdio_paths.h"
@@ -32,17 +33,6 @@ constexpr double kDaySeconds = 86400, kDayMs = kDaySeconds * 1000;
 
 using node::Drop;
 using node::kDropReasons;
-
-// "stale 3, superseded 1" for the non-zero counts; "none" when all are zero.
-std::string drop_list(const uint64_t (&counts)[kDropReasons]) {
-  std::string s;
-  for (int i = 1; i < kDropReasons; ++i) {
-    if (!counts[i]) continue;
-    if (!s.empty()) s += ", ";
-    s += std::string(node::to_string(static_cast<Drop>(i))) + " " + std::to_string(counts[i]);
-  }
-  return s.empty() ? "none" : s;
-}
 
 // "datagrams 123: other_channel 4, kernel_drops 2": what the node's socket delivered and what
 // went no further than the framing (udpm only).
@@ -76,7 +66,7 @@ void print_stats(node::PolicyNode& n, double period_s, int64_t window_ns, const 
   std::string extra;
   if (st.restarts) extra += " | robot restarts " + std::to_string(st.restarts);
   if (st.resyncs) extra += " | resyncs " + std::to_string(st.resyncs);
-  if (drop_list(st.action_drops) != "none") extra += " | drops (act): " + drop_list(st.action_drops);
+  if (drops_text(st.action_drops) != "none") extra += " | drops (act): " + drops_text(st.action_drops);
   if (st.publish_failures) extra += " | publish failures " + std::to_string(st.publish_failures);
   if (st.counts_datagrams) extra += " | " + input_summary(st.input);
   std::fprintf(stderr,
@@ -84,8 +74,8 @@ void print_stats(node::PolicyNode& n, double period_s, int64_t window_ns, const 
                "p99 %.1f us max %.1f us | answered %llu | drops (obs): %s | drops (morph): %s%s\n",
                label, n.live_robots(window_ns), period_s > 0 ? act_us.size() / period_s : 0.0,
                act_us.empty() ? 0.0 : batch_sum / act_us.size(), batch_max, p.p50, p.p99, p.max,
-               static_cast<unsigned long long>(st.answered), drop_list(st.observation_drops).c_str(),
-               drop_list(st.morphology_drops).c_str(), extra.c_str());
+               static_cast<unsigned long long>(st.answered), drops_text(st.observation_drops).c_str(),
+               drops_text(st.morphology_drops).c_str(), extra.c_str());
   std::fflush(stderr);
 }
 

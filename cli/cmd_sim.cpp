@@ -13,6 +13,7 @@
 #include "auth_key.h"
 #include "commands.h"
 #include "json.h"
+#include "node_text.h"
 #include "percentiles.h"
 
 namespace amorph::cli {
@@ -21,19 +22,6 @@ namespace {
 std::atomic<bool> g_stop{false};
 void on_stop_signal(int) { g_stop.store(true); }
 constexpr int kExitInterrupted = 130;  // 128 + SIGINT, as shells report it
-
-std::string node_id_text(int64_t id) {
-  char text[20];
-  std::snprintf(text, sizeof text, "%016llx", static_cast<unsigned long long>(id));
-  return text;
-}
-
-void drops_json(Json& j, const uint64_t (&drops)[node::kDropReasons]) {
-  j.begin_object();
-  for (int i = 1; i < node::kDropReasons; ++i)
-    if (drops[i]) j.field(node::to_string(static_cast<node::Drop>(i)), drops[i]);
-  j.end_object();
-}
 
 // The summary's time samples, each with one key for the JSON (KEY_p50_us, KEY_p99_us, ...),
 // one heading for the table and one line of --help: the one definition of these columns.
