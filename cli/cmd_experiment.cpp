@@ -1,4 +1,4 @@
-// amorph experiment --suites S,... --archs A,... --seeds 1,2,3 --steps N --out DIR [--jobs J]
+// amorph experiment --suites S,... --methods M,... --seeds 1,2,3 --steps N --out DIR [--jobs J]
 // [--minutes M] [train options]: every suite x arch x seed as an `amorph train` child process
 // under DIR, resumable, spread over MPI ranks under mpirun; then DIR/summary/ (learning curves
 // across seeds, the zero-shot table). `--summary-only --out DIR` rebuilds the summary.
@@ -199,7 +199,7 @@ class GridDriver {
         std::to_string(opt_.threads) + " learner thread" + (opt_.threads == 1 ? "" : "s") +
         " each: " + std::to_string(result_.finished_before) + " finished already, " +
         std::to_string(partial) + " to resume, " + std::to_string(queue_.size() - partial) +
-        " to start; logs in " + opt_.out + "/<suite>/<arch>/seed<k>/train.log");
+        " to start; logs in " + opt_.out + "/<suite>/<method>/seed<k>/train.log");
 
     const Clock::time_point t0 = Clock::now();
     t0_ = t0;
@@ -272,14 +272,14 @@ class GridDriver {
 
   std::vector<std::string> child_argv(const trainer::GridRun& r, bool resume,
                                       double elapsed) const {
-    std::vector<std::string> a = {"amorph",       "train",
-                                  "--suite",      r.suite,
-                                  "--arch",       r.arch,
-                                  "--seed",       std::to_string(r.seed),
+    std::vector<std::string> a = {"amorph", "train", "--suite", r.suite};
+    const std::vector<std::string> method = trainer::method_train_args(r.method);
+    a.insert(a.end(), method.begin(), method.end());
+    a.insert(a.end(), {"--seed",       std::to_string(r.seed),
                                   "--steps",      std::to_string(opt_.grid.steps),
                                   "--out",        r.dir,
                                   "--threads",    std::to_string(opt_.threads),
-                                  "--eval-every", std::to_string(opt_.eval_every)};
+                       "--eval-every", std::to_string(opt_.eval_every)});
     if (resume) a.push_back("--resume");
     if (opt_.minutes > 0) {
       char buf[32];
@@ -420,10 +420,11 @@ class GridDriver {
 bool passed_field(const trainer::ConfigField& f) {
   return f.settable && f.key != "arch" && f.key != "seed";
 }
-constexpr const char* kPassedRunOptions[] = {"--config", "--checkpoint-every", "--eval-episodes"};
+constexpr const char* kPassedRunOptions[] = {"--config", "--checkpoint-every", "--eval-episodes",
+                                             "--keep-policies"};
 
 std::vector<std::string> grid_option_names() {
-  return {"--suites",  "--archs",   "--seeds",      "--steps",
+  return {"--suites",  "--methods", "--seeds",      "--steps",
           "--minutes", "--threads", "--eval-every", "--no-summary"};
 }
 
@@ -432,8 +433,8 @@ std::vector<std::string> grid_option_names() {
 int run_experiment(int argc, char** argv) {
   ArgParser args(
       "amorph experiment",
-      "Run a grid of training runs, every suite x architecture x seed, each an ordinary\n"
-      "`amorph train` (a child process of this program) in DIR/<suite>/<arch>/seed<k>/ with\n"
+      "Run a grid of training runs, every suite x method x seed, each an ordinary\n"
+      "`amorph train` (a child process of this program) in DIR/<suite>/<method>/seed<k>/ with\n"
       "its output in train.log there, J at a time; then write DIR/summary/: learning curves\n"
       "with standard-error bands across seeds per suite and method (curves_<suite>.svg), and\n"
       "the zero-shot table: each run's final policy.amorph on its suite's held-out test bodies\n"
@@ -450,11 +451,16 @@ int run_experiment(int argc, char** argv) {
       "and rank 0 writes the summary once every rank is done; the trainers themselves run\n"
       "alone (without the launcher's environment).\n"
       "Every other option is passed to each `amorph train` (amorph train --help); settings of\n"
-      "one architecture are refused when the grid has another. --summary-only --out DIR\n"
+      "one architecture are refused when the grid has another, and so is an option a method\n"
+      "sets itself (--graph with smp-star). --summary-only --out DIR\n"
       "rebuilds DIR/summary/ from the runs there (the grid of DIR/grid.txt).\n"
       "docs/training.md, \"Experiment grids\", explains the files and the statistics.");
   args.option("--suites", "S,S,...", "suites to train on (amorph morphologies --suites)");
-  args.option("--archs", "A,A,...", "architectures: transformer, smp, nervenet", "transformer");
+  std::string methods_help = "methods:";
+  for (const trainer::GridMethod& m : trainer::grid_methods())
+    methods_help += "\n      " + m.name + std::string(std::max<size_t>(1, 28 - m.name.size()), ' ') +
+                    m.title;
+  args.option("--methods", "M,M,...", methods_help, "transformer");
   args.option("--seeds", "K,K,...", "training seeds (distinct integers >= 0)", "1,2,3");
   args.option("--steps", "N", "total env steps of every run (train --steps)");
   args.option("--out", "DIR", "the experiment directory", "", true);
@@ -476,6 +482,8 @@ int run_experiment(int argc, char** argv) {
   args.option("--config", "paper|small", "network and learning-rate preset (train --config)");
   args.option("--checkpoint-every", "K", "steps between each run's checkpoints (train's default)");
   args.option("--eval-episodes", "E", "episodes per env and evaluation (train's default)");
+  args.option("--keep-policies", "0|1",
+              "keep every checkpoint's policy in each run's policies/ (train --keep-policies)");
   const std::vector<trainer::ConfigField> fields = trainer::all_config_fields();
   for (const trainer::ConfigField& f : fields) {
     if (!passed_field(f)) continue;
@@ -551,7 +559,7 @@ int run_experiment(int argc, char** argv) {
     }
     for (const std::string& e : result.errors)
       std::fprintf(stderr, "amorph experiment: summary: left out %s\n", e.c_str());
-    const size_t total = grid.suites.size() * grid.archs.size() * grid.seeds.size();
+    const size_t total = grid.suites.size() * grid.methods.size() * grid.seeds.size();
     std::fprintf(stderr,
                  "amorph experiment: summary of %zu finished runs (%zu not finished) in "
                  "%s/summary\n",
@@ -564,7 +572,7 @@ int run_experiment(int argc, char** argv) {
   if (!args.has("--suites")) return args.usage_error("give --suites S,... (or --summary-only)");
   if (!args.has("--steps")) return args.usage_error("give --steps N (or --summary-only)");
   grid.suites = args.string_list("--suites");
-  grid.archs = args.string_list("--archs");
+  grid.methods = args.string_list("--methods");
   const std::vector<long long> seeds = args.integer_list("--seeds");
   const long long steps = args.integer("--steps");
   const double minutes = args.number("--minutes");
@@ -585,32 +593,40 @@ int run_experiment(int argc, char** argv) {
   if (threads < 1 || threads > 256) return args.usage_error("--threads must be in 1..256");
   if (eval_every < 0) return args.usage_error("--eval-every must be >= 0");
 
-  // The options passed to every train, checked here against each architecture's preset so that
-  // a bad value or another architecture's setting is refused before any run starts.
+  // The options passed to every train, checked here against each method's preset so that a bad
+  // value or another architecture's setting is refused before any run starts.
   for (const char* name : kPassedRunOptions)
     if (args.has(name)) grid.train_args.insert(grid.train_args.end(), {name, args.str(name)});
   for (const trainer::ConfigField& f : fields)
     if (passed_field(f) && args.has(dashed(f.key)))
       grid.train_args.insert(grid.train_args.end(), {dashed(f.key), args.str(dashed(f.key))});
   const std::string preset_name = args.has("--config") ? args.str("--config") : "paper";
-  for (const std::string& arch : grid.archs) {
-    std::optional<trainer::TrainConfig> preset = trainer::preset_config(preset_name, arch);
+  if (std::string why = trainer::check_grid(grid); !why.empty()) return args.usage_error(why);
+  for (const std::string& name : grid.methods) {
+    const trainer::GridMethod& method = *trainer::find_grid_method(name);  // checked above
+    std::optional<trainer::TrainConfig> preset = trainer::preset_config(preset_name, method.arch);
     if (!preset)
       return args.usage_error("--config '" + preset_name + "' is not one of " +
                               join(trainer::preset_names()));
+    for (const auto& [key, value] : method.settings)
+      if (std::string why = trainer::set_field(*preset, key, value); !why.empty())
+        return args.usage_error("the method " + name + ": " + key + " " + value + ": " + why);
     for (const trainer::ConfigField& f : fields) {
       if (!passed_field(f) || !args.has(dashed(f.key))) continue;
       if (std::string why = trainer::set_field(*preset, f.key, args.str(dashed(f.key)));
           !why.empty())
-        return args.usage_error(dashed(f.key) + " (for --archs " + arch + "): " + why);
+        return args.usage_error(dashed(f.key) + " (for the method " + name + "): " + why);
     }
   }
   const bool bad_checkpoints =
       args.has("--checkpoint-every") && args.integer("--checkpoint-every") < 0;
   const bool bad_episodes = args.has("--eval-episodes") && args.integer("--eval-episodes") < 1;
+  const bool bad_keep = args.has("--keep-policies") && args.integer("--keep-policies") != 0 &&
+                        args.integer("--keep-policies") != 1;
   if (args.failed()) return 2;
   if (bad_checkpoints) return args.usage_error("--checkpoint-every must be >= 0");
   if (bad_episodes) return args.usage_error("--eval-episodes must be >= 1");
+  if (bad_keep) return args.usage_error("--keep-policies must be 0 or 1");
 
   // Rank 0 records the grid (for --summary-only, and so that DIR says what it holds).
   if (rank == 0) {

@@ -102,8 +102,8 @@ int run_train(int argc, char** argv) {
       "the round whose total reaches --steps; Ctrl-C (SIGINT/SIGTERM) or --max-minutes stops it\n"
       "at the next safe point with a clean checkpoint (exit status 130 after a signal).\n"
       "--resume continues DIR's run from its checkpoint, with its configuration (options given\n"
-      "must agree with it) and its --threads, --checkpoint-every, --eval-every and\n"
-      "--eval-episodes unless given again; N steps straight and N/2 + --resume to N give the\n"
+      "must agree with it) and its --threads, --checkpoint-every, --eval-every,\n"
+      "--eval-episodes and --keep-policies unless given again; N steps straight and N/2 + --resume to N give the\n"
       "same weights bit for bit with the same --threads. docs/training.md explains every option.\n"
       "Under mpirun -n K or srun (a build with MPI) the K processes train one run together, each\n"
       "TD3 step split over them; rank 0 writes DIR. docs/scale.md: what is split, which bits are\n"
@@ -121,6 +121,8 @@ int run_train(int argc, char** argv) {
   args.option("--checkpoint-every", "K", "steps between checkpoints (0: only at exit)", "50000");
   args.option("--eval-every", "K", "deterministic evaluation every K steps (0: never)", "0");
   args.option("--eval-episodes", "E", "episodes per env and evaluation", "5");
+  args.option("--keep-policies", "0|1",
+              "also keep each checkpoint's actor as DIR/policies/policy_<steps>.amorph", "0");
   args.option("--max-minutes", "M", "stop after M minutes of wall time (0: no limit)", "0");
   args.option("--progress-seconds", "S", "progress line interval inside long update phases",
               "30");
@@ -132,6 +134,7 @@ int run_train(int argc, char** argv) {
   args.range("--checkpoint-every", 0, kMaxCount);
   args.range("--eval-every", 0, kMaxCount);
   args.range("--eval-episodes", 1, kMaxEpisodes);
+  args.range("--keep-policies", 0, 1);
   args.range("--max-minutes", 0, 1e3 * kDayMinutes);
   args.range("--progress-seconds", 0, kDayMinutes * 60);
   const std::vector<trainer::ConfigField> fields = trainer::all_config_fields();
@@ -160,6 +163,7 @@ int run_train(int argc, char** argv) {
   const long long checkpoint_every = schedule("--checkpoint-every", "checkpoint_every");
   const long long eval_every = schedule("--eval-every", "eval_every");
   const long long eval_episodes = schedule("--eval-episodes", "eval_episodes");
+  const long long keep_policies = schedule("--keep-policies", "keep_policies");
   const double max_minutes = args.number("--max-minutes");
   const double progress_seconds = args.number("--progress-seconds");
   if (args.failed()) return 2;
@@ -227,6 +231,7 @@ int run_train(int argc, char** argv) {
   opt.checkpoint_every = checkpoint_every;
   opt.eval_every = eval_every;
   opt.eval_episodes = static_cast<int>(eval_episodes);
+  opt.keep_policies = keep_policies != 0;
   opt.max_minutes = max_minutes;
   opt.progress_seconds = progress_seconds;
   opt.program_version = std::string("amorph ") + kVersion;
@@ -259,6 +264,7 @@ int run_train(int argc, char** argv) {
     j.field("checkpoint_every", checkpoint_every);
     j.field("eval_every", eval_every);
     j.field("eval_episodes", eval_episodes);
+    j.field("keep_policies", keep_policies);
     j.field("max_minutes", max_minutes);
     j.field("started_utc", trainer::utc_now());
     j.field("program_version", opt.program_version);

@@ -1,22 +1,26 @@
 // `amorph experiment` end to end through the built binary, on real (tiny) training runs: a grid
-// of walker++ x {transformer, smp} x seeds {1, 2} with two jobs at a time runs every cell to the
-// target, resumes a half-way run, reruns nothing the second time, and writes a summary whose
-// numbers are those of an independent `amorph eval` of the same policies; SIGINT stops the grid
+// of walker++ x {transformer, smp-star} x seeds {1, 2} with two jobs at a time runs every cell to
+// the target with its method's settings, keeps every checkpoint's policy, resumes a half-way
+// run, reruns nothing the second time, and writes a summary whose numbers are those of an
+// independent `amorph eval` of the same policies; a directory of another method is refused; SIGINT stops the grid
 // with clean checkpoints that the next invocation resumes; a failed run is reported with its log
 // while the others go on; bad grids are refused before anything starts; and under mpirun the
 // ranks share the grid and rank 0 writes the summary.
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <optional>
 #include <sstream>
 
 #include "amorph/policy.h"
 #include "amorph/trainer/experiment.h"
 #include "amorph/trainer/run.h"
+#include "amorph/trainer/train_config.h"
 #include "support/run_command.h"
 #include "trainer/td3_fixtures.h"
 
@@ -58,8 +62,9 @@ double eval_json_mean(const std::string& json, const std::string& env) {
 TEST(Experiment, GridRunsEveryCellResumesRerunsNothingAndSummarizes) {
   const std::string out = testing::fresh_dir("experiment_grid");
   const std::string grid = kAmorph +
-                           " experiment --suites walker++ --archs transformer,smp"
-                           " --seeds 1,2 --steps 150 --jobs 2 --out " +
+                           " experiment --suites walker++ --methods transformer,smp-star"
+                           " --seeds 1,2 --steps 150 --jobs 2 --keep-policies 1"
+                           " --checkpoint-every 60 --out " +
                            out + kTinyOptions + kSummaryOptions;
   // A run interrupted half-way before: the same cell's train, to fewer steps.
   const std::string half = out + "/walker++/transformer/seed1";
@@ -79,7 +84,7 @@ TEST(Experiment, GridRunsEveryCellResumesRerunsNothingAndSummarizes) {
             std::string::npos)
       << r.output;
   const std::vector<GridRun> runs =
-      grid_runs(GridSpec{{"walker++"}, {"transformer", "smp"}, {1, 2}, 150, {}}, out);
+      grid_runs(GridSpec{{"walker++"}, {"transformer", "smp-star"}, {1, 2}, 150, {}}, out);
   ASSERT_EQ(runs.size(), 4u);
   std::map<std::string, fs::file_time_type> checkpoint_times;
   std::map<std::string, uintmax_t> log_sizes;
@@ -91,6 +96,33 @@ TEST(Experiment, GridRunsEveryCellResumesRerunsNothingAndSummarizes) {
     EXPECT_NE(log.find("amorph train: finished at step"), std::string::npos) << log;
     EXPECT_NE(log.find("--seed " + std::to_string(run.seed) + " "), std::string::npos) << log;
     EXPECT_NE(log.find("--threads 1 "), std::string::npos) << "2 jobs share 2 cores: " << log;
+    // The method's settings: SMP on the star graph, as its policy file says.
+    LoadResult policy = Policy::load_file(policy_path(run.dir));
+    ASSERT_TRUE(policy.ok()) << policy.message;
+    EXPECT_STREQ(policy.policy->config().architecture_name(),
+                 run.method == "transformer" ? "transformer" : "smp");
+    if (run.method == "smp-star") {
+      EXPECT_NE(log.find("--arch smp --graph star "), std::string::npos) << log;
+      ASSERT_NE(policy.policy->config().graph(), nullptr);
+      EXPECT_EQ(*policy.policy->config().graph(), GraphKind::kStar);
+    }
+    // --keep-policies: each checkpoint's policy, named by its steps, in training order.
+    std::vector<std::string> kept;
+    for (const auto& e : fs::directory_iterator(run.dir + "/policies")) kept.push_back(e.path());
+    std::sort(kept.begin(), kept.end());
+    // Rounds of the four walkers are about 100 steps here: a checkpoint after the first and one
+    // at the end (the half-way run kept only those of its resumed part).
+    ASSERT_GE(kept.size(), run.dir == half ? 1u : 2u) << run.label();
+    int64_t previous = 0;
+    for (const std::string& path : kept) {
+      LoadResult k = Policy::load_file(path);
+      ASSERT_TRUE(k.ok()) << path << ": " << k.message;
+      const int64_t steps = static_cast<int64_t>(k.policy->metadata().training_steps);
+      EXPECT_EQ(path, kept_policy_path(run.dir, steps));
+      EXPECT_GT(steps, previous) << path;
+      previous = steps;
+    }
+    EXPECT_EQ(previous, policy_steps(run.dir)) << "the last kept is the final policy";
     checkpoint_times[run.dir] = fs::last_write_time(checkpoint_path(run.dir));
     log_sizes[run.dir] = fs::file_size(run.dir + "/train.log");
   }
@@ -132,13 +164,13 @@ TEST(Experiment, GridRunsEveryCellResumesRerunsNothingAndSummarizes) {
     // The same numbers from an independent `amorph eval` of each seed's policy.
     std::vector<double> means;
     for (const GridRun& run : runs) {
-      if (run.arch != row.method) continue;
+      if (run.method != row.method) continue;
       auto e = run_command(kAmorph + " eval --policy " + policy_path(run.dir) + " --envs " +
                            row.env + " --episodes 2 --seed 1 --max-episode-steps 30 --json");
       ASSERT_EQ(e.status, 0) << e.output;
       means.push_back(eval_json_mean(e.output, row.env));
       for (const RunEvalRow& pr : per_run) {
-        if (pr.method == run.arch && pr.seed == run.seed && pr.env == row.env) {
+        if (pr.method == run.method && pr.seed == run.seed && pr.env == row.env) {
           // Both print the same double with 9 significant digits.
           EXPECT_EQ(pr.mean_return, means.back()) << run.label() << " " << row.env;
         }
@@ -154,10 +186,48 @@ TEST(Experiment, GridRunsEveryCellResumesRerunsNothingAndSummarizes) {
   const std::string md = slurp(out + "/summary/summary.md");
   EXPECT_NE(md.find("| walker_3_main | zero-shot |"), std::string::npos) << md;
   EXPECT_NE(md.find("transformer (2 seeds)"), std::string::npos) << md;
+  EXPECT_NE(md.find("smp-star (2 seeds)"), std::string::npos) << md;
   const std::string svg = slurp(out + "/summary/curves_walker++.svg");
   EXPECT_NE(svg.find("<polygon"), std::string::npos) << "a standard-error band";
-  EXPECT_NE(svg.find("transformer (2 seeds)"), std::string::npos);
-  EXPECT_NE(svg.find("smp (2 seeds)"), std::string::npos);
+  EXPECT_NE(svg.find("AMORPHEUS (2 seeds)"), std::string::npos);
+  EXPECT_NE(svg.find("SMP, star graph (2 seeds)"), std::string::npos);
+  const std::string by_time = slurp(out + "/summary/curves_walker++_minutes.svg");
+  EXPECT_NE(by_time.find("training wall-clock minutes"), std::string::npos);
+  EXPECT_NE(by_time.find("AMORPHEUS (2 seeds)"), std::string::npos);
+  // The mean over the training bodies: each seed's mean over its four bodies, then across seeds.
+  {
+    std::vector<double> seed_means;
+    for (uint64_t seed : {1, 2}) {
+      double sum = 0;
+      int bodies = 0;
+      for (const RunEvalRow& pr : per_run)
+        if (pr.method == "transformer" && pr.seed == seed && pr.split == "train") {
+          sum += pr.mean_return;
+          ++bodies;
+        }
+      ASSERT_EQ(bodies, 4);
+      seed_means.push_back(sum / bodies);
+    }
+    double mean = 0, se = 0;
+    mean_and_stderr(seed_means, &mean, &se);
+    char cell[64];
+    std::snprintf(cell, sizeof cell, "**%.1f ± %.1f**", mean, se);
+    EXPECT_NE(md.find("| **mean, training bodies** | train | " + std::string(cell)),
+              std::string::npos)
+        << cell << "\n" << md;
+  }
+
+  // A directory that holds another method's run (SMP on the body's own graph where the grid
+  // wants the star) is refused, saying what differs.
+  RunStatus status;
+  GridRun other = runs[2];  // walker++/smp-star/seed1
+  other.method = "smp-line";
+  ASSERT_FALSE(read_run_status(other, 150, &status, &error));
+  EXPECT_NE(error.find("is not SMP, line graph (graph: star vs line)"), std::string::npos)
+      << error;
+  other.method = "transformer";
+  ASSERT_FALSE(read_run_status(other, 150, &status, &error));
+  EXPECT_NE(error.find("holds a smp run, not a transformer one"), std::string::npos) << error;
 
   // --summary-only rebuilds the same tables from the runs (and DIR/grid.txt).
   fs::remove_all(out + "/summary");
@@ -223,7 +293,7 @@ TEST(Experiment, AFailedRunIsReportedWithItsLogAndTheOthersGoOn) {
     f.write("damage", 6);
   }
   r = run_command(kAmorph +
-                  " experiment --suites walker++ --archs smp --seeds 1,2 --steps 300"
+                  " experiment --suites walker++ --methods smp --seeds 1,2 --steps 300"
                   " --jobs 2 --out " +
                   out + kTinyOptions + kSummaryOptions);
   EXPECT_EQ(r.status, 1) << r.output;
@@ -250,15 +320,22 @@ TEST(Experiment, RefusesBadGridsBeforeStartingAnything) {
   };
   const Case cases[] = {
       {" --suites walker+++", "unknown suite 'walker+++'; suites: "},
-      {" --suites walker++ --archs transformer,gnn", "unknown architecture 'gnn'"},
+      {" --suites walker++ --methods transformer,gnn", "unknown method 'gnn'; methods: "},
+      {" --suites walker++ --methods smp,smp", "method 'smp' is given twice"},
+      {" --suites walker++ --methods smp-star --graph line",
+       "--graph is set by the method 'smp-star' (SMP, star graph)"},
+      {" --suites walker++ --methods transformer-no-conditioning --condition-decoder 1",
+       "--condition-decoder is set by the method 'transformer-no-conditioning'"},
+      {" --suites walker++ --keep-policies 2", "--keep-policies must be 0 or 1"},
       {" --suites walker++ --seeds 1,x", "--seeds expects comma-separated integers"},
       {" --suites walker++ --seeds 1,-2", "--seeds: -2 is negative"},
       {" --suites walker++ --seeds 1,2,1", "seed 1 is given twice"},
       {" --suites walker++,walker++", "suite 'walker++' is given twice"},
-      {" --suites walker++ --archs transformer,smp --d-model 32", "--d-model (for --archs smp): "},
+      {" --suites walker++ --methods transformer,smp --d-model 32",
+       "--d-model (for the method smp): "},
       {" --suites walker++ --config huge", "--config 'huge' is not one of"},
       {" --suites walker++ --jobs 0", "--jobs must be in 1..1024"},
-      {" --archs smp", "give --suites S,..."},
+      {" --methods smp", "give --suites S,..."},
   };
   for (const Case& c : cases) {
     auto r = run_command(base + c.args);
@@ -273,6 +350,35 @@ TEST(Experiment, RefusesBadGridsBeforeStartingAnything) {
   EXPECT_EQ(r.status, 2) << r.output;
   EXPECT_NE(r.output.find("--suites does not go with it"), std::string::npos) << r.output;
   fs::remove_all(out);
+}
+
+TEST(Experiment, EveryMethodIsItsArchitectureWithNetworkSettingsOnly) {
+  // The paper's comparisons, each once.
+  for (const char* name : {"transformer", "transformer-no-conditioning", "smp", "smp-star",
+                           "smp-line", "nervenet", "nervenet-star", "nervenet-line",
+                           "nervenet-full"})
+    EXPECT_NE(find_grid_method(name), nullptr) << name;
+  EXPECT_EQ(find_grid_method("gnn"), nullptr);
+  EXPECT_EQ(method_train_args("smp-star"),
+            (std::vector<std::string>{"--arch", "smp", "--graph", "star"}));
+  EXPECT_EQ(method_train_args("transformer-no-conditioning"),
+            (std::vector<std::string>{"--arch", "transformer", "--condition-decoder", "0"}));
+  EXPECT_EQ(method_train_args("transformer"), (std::vector<std::string>{"--arch", "transformer"}));
+  for (const GridMethod& m : grid_methods()) {
+    // Each setting changes the network and nothing else: what read_run_status can check against
+    // a policy file, which holds the network only.
+    std::optional<TrainConfig> base = preset_config("paper", m.arch);
+    ASSERT_TRUE(base) << m.name;
+    TrainConfig with = *base;
+    for (const auto& [key, value] : m.settings) {
+      ASSERT_EQ(set_field(with, key, value), "") << m.name << " " << key;
+      TrainConfig network_only = *base;
+      network_only.actor = with.actor;
+      EXPECT_TRUE(config_differences(network_only, with).empty()) << m.name << " " << key;
+    }
+    EXPECT_EQ(config_differences(*base, with).size(), m.settings.size()) << m.name;
+    EXPECT_FALSE(m.title.empty()) << m.name;
+  }
 }
 
 TEST(Experiment, GridAssignmentIsFixedPerRank) {

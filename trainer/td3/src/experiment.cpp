@@ -7,6 +7,7 @@
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
+#include <optional>
 #include <fstream>
 #include <set>
 #include <sstream>
@@ -17,6 +18,7 @@
 #include "amorph/policy.h"
 #include "amorph/sim/morphology.h"
 #include "amorph/trainer/run.h"
+#include "amorph/trainer/train_config.h"
 
 namespace amorph::trainer {
 
@@ -47,13 +49,55 @@ const char kGridMagicLine[] = "# amorph experiment grid";
 
 }  // namespace
 
-std::vector<std::string> grid_arch_names() {
-  return {TransformerConfig::kName, SmpConfig::kName, NerveNetConfig::kName};
+const std::vector<GridMethod>& grid_methods() {
+  // The paper's comparisons (section 4's graph ablations, section 5's residual ablation): each
+  // architecture as the reference trains it, and the variants with another graph or without the
+  // raw token before the decoder (the reference's amorpheus_no_conditioning scripts).
+  static const std::vector<GridMethod> methods = {
+      {"transformer", TransformerConfig::kName, {}, "AMORPHEUS"},
+      {"transformer-no-conditioning",
+       TransformerConfig::kName,
+       {{"condition_decoder", "0"}},
+       "AMORPHEUS, no conditional decoder"},
+      {"smp", SmpConfig::kName, {}, "SMP"},
+      {"smp-star", SmpConfig::kName, {{"graph", "star"}}, "SMP, star graph"},
+      {"smp-line", SmpConfig::kName, {{"graph", "line"}}, "SMP, line graph"},
+      {"nervenet", NerveNetConfig::kName, {}, "NerveNet"},
+      {"nervenet-star", NerveNetConfig::kName, {{"graph", "star"}}, "NerveNet, star graph"},
+      {"nervenet-line", NerveNetConfig::kName, {{"graph", "line"}}, "NerveNet, line graph"},
+      {"nervenet-full", NerveNetConfig::kName, {{"graph", "full"}},
+       "NerveNet, fully connected"},
+  };
+  return methods;
+}
+
+const GridMethod* find_grid_method(const std::string& name) {
+  for (const GridMethod& m : grid_methods())
+    if (m.name == name) return &m;
+  return nullptr;
+}
+
+std::vector<std::string> grid_method_names() {
+  std::vector<std::string> names;
+  for (const GridMethod& m : grid_methods()) names.push_back(m.name);
+  return names;
+}
+
+std::vector<std::string> method_train_args(const std::string& method) {
+  const GridMethod* m = find_grid_method(method);
+  if (!m) return {};
+  std::vector<std::string> args = {"--arch", m->arch};
+  for (const auto& [key, value] : m->settings) {
+    std::string option = "--" + key;
+    std::replace(option.begin(), option.end(), '_', '-');
+    args.insert(args.end(), {option, value});
+  }
+  return args;
 }
 
 std::string check_grid(const GridSpec& grid) {
   if (grid.suites.empty()) return "no suites";
-  if (grid.archs.empty()) return "no architectures";
+  if (grid.methods.empty()) return "no methods";
   if (grid.seeds.empty()) return "no seeds";
   if (grid.steps < 1) return "steps must be >= 1, not " + std::to_string(grid.steps);
   const std::vector<std::string> suites = sim::suite_names();
@@ -63,12 +107,18 @@ std::string check_grid(const GridSpec& grid) {
       return "unknown suite '" + s + "'; suites: " + join(suites, ", ");
     if (!seen.insert(s).second) return "suite '" + s + "' is given twice";
   }
-  const std::vector<std::string> archs = grid_arch_names();
   seen.clear();
-  for (const std::string& a : grid.archs) {
-    if (std::find(archs.begin(), archs.end(), a) == archs.end())
-      return "unknown architecture '" + a + "'; architectures: " + join(archs, ", ");
-    if (!seen.insert(a).second) return "architecture '" + a + "' is given twice";
+  for (const std::string& name : grid.methods) {
+    const GridMethod* m = find_grid_method(name);
+    if (!m) return "unknown method '" + name + "'; methods: " + join(grid_method_names(), ", ");
+    if (!seen.insert(name).second) return "method '" + name + "' is given twice";
+    // A method's own settings are what makes it: the same option for every run would undo them.
+    const std::vector<std::string> own = method_train_args(name);
+    for (size_t i = 0; i < own.size(); i += 2)
+      if (std::find(grid.train_args.begin(), grid.train_args.end(), own[i]) !=
+          grid.train_args.end())
+        return own[i] + " is set by the method '" + name + "' (" + m->title +
+               "); choose the method instead of passing it";
   }
   std::set<uint64_t> seeds;
   for (uint64_t s : grid.seeds)
@@ -76,19 +126,21 @@ std::string check_grid(const GridSpec& grid) {
   return "";
 }
 
-std::string GridRun::label() const { return suite + "/" + arch + "/seed" + std::to_string(seed); }
+std::string GridRun::label() const {
+  return suite + "/" + method + "/seed" + std::to_string(seed);
+}
 
 std::vector<GridRun> grid_runs(const GridSpec& grid, const std::string& out_dir) {
   std::vector<GridRun> runs;
   for (const std::string& suite : grid.suites)
-    for (const std::string& arch : grid.archs)
+    for (const std::string& method : grid.methods)
       for (uint64_t seed : grid.seeds) {
         GridRun r;
         r.index = static_cast<int>(runs.size());
         r.suite = suite;
-        r.arch = arch;
+        r.method = method;
         r.seed = seed;
-        r.dir = out_dir + "/" + suite + "/" + arch + "/seed" + std::to_string(seed);
+        r.dir = out_dir + "/" + suite + "/" + method + "/seed" + std::to_string(seed);
         runs.push_back(std::move(r));
       }
   return runs;
@@ -141,9 +193,34 @@ bool read_run_status(const GridRun& run, int64_t target_steps, RunStatus* status
              ", not on " + run.suite + "'s training bodies";
     return false;
   }
-  if (run.arch != p.config().architecture_name()) {
+  const GridMethod* method = find_grid_method(run.method);
+  if (!method) {
+    *error = run.label() + ": unknown method '" + run.method + "'";
+    return false;
+  }
+  if (method->arch != p.config().architecture_name()) {
     *error = run.label() + ": " + run.dir + " holds a " + p.config().architecture_name() +
-             " run, not a " + run.arch + " one";
+             " run, not a " + method->arch + " one";
+    return false;
+  }
+  // The method's settings are network fields: the policy's network shows them (config_fields of
+  // a configuration holding it), compared with the same settings applied to that network.
+  std::optional<TrainConfig> have_config = preset_config("paper", method->arch);
+  if (!have_config) {
+    *error = run.label() + ": no preset for the architecture " + method->arch;
+    return false;
+  }
+  have_config->actor = p.config();
+  TrainConfig want_config = *have_config;
+  for (const auto& [key, value] : method->settings)
+    if (std::string why = set_field(want_config, key, value); !why.empty()) {
+      *error = run.label() + ": the method's setting " + key + "=" + value + ": " + why;
+      return false;
+    }
+  if (std::vector<std::string> diff = config_differences(*have_config, want_config);
+      !diff.empty()) {
+    *error = run.label() + ": " + run.dir + " holds a run that is not " + method->title + " (" +
+             join(diff, "; ") + ")";
     return false;
   }
   status->steps = static_cast<int64_t>(p.metadata().training_steps);
@@ -163,7 +240,7 @@ bool write_grid_file(const std::string& out_dir, const GridSpec& grid, std::stri
   std::string text =
       std::string(kGridMagicLine) + " (written by amorph experiment; --summary-only reads it)\n";
   text += "suites=" + join(grid.suites, ",") + "\n";
-  text += "archs=" + join(grid.archs, ",") + "\n";
+  text += "methods=" + join(grid.methods, ",") + "\n";
   text += "seeds=" + join_numbers(grid.seeds) + "\n";
   text += "steps=" + std::to_string(grid.steps) + "\n";
   for (const std::string& a : grid.train_args) {
@@ -205,8 +282,8 @@ bool read_grid_file(const std::string& out_dir, GridSpec* grid, std::string* err
     if (!ok) {
     } else if (key == "suites") {
       g.suites = split_commas(value);
-    } else if (key == "archs") {
-      g.archs = split_commas(value);
+    } else if (key == "methods" || key == "archs") {  // "archs": an earlier version's name
+      g.methods = split_commas(value);
     } else if (key == "seeds") {
       for (const std::string& s : split_commas(value)) {
         char* end = nullptr;

@@ -156,7 +156,7 @@ bool cached_rows(const GridRun& run, const PolicyMetadata& meta, const SummaryOp
   if (rows->size() != bodies.size()) return false;
   for (size_t i = 0; i < rows->size(); ++i) {
     const RunEvalRow& r = (*rows)[i];
-    if (r.suite != run.suite || r.method != run.arch || r.seed != run.seed ||
+    if (r.suite != run.suite || r.method != run.method || r.seed != run.seed ||
         r.split != bodies[i].first || r.env != bodies[i].second || r.episodes != opt.episodes ||
         r.eval_seed != opt.seed || r.training_steps != static_cast<int64_t>(meta.training_steps) ||
         r.policy_utc != meta.created_utc)
@@ -199,7 +199,7 @@ bool evaluate_run(const GridRun& run, const SummaryOptions& opt, std::vector<Run
     }
     RunEvalRow r;
     r.suite = run.suite;
-    r.method = run.arch;
+    r.method = run.method;
     r.seed = run.seed;
     r.split = split;
     r.env = env;
@@ -231,7 +231,28 @@ std::string join(const std::vector<std::string>& v, const char* sep) {
   return s;
 }
 
-std::string curve_file(const std::string& suite) { return "curves_" + suite + ".svg"; }
+// The curves' pictures: against env steps (what the paper plots) and against wall-clock minutes.
+std::string curve_file(const std::string& suite, CurveAxis axis = CurveAxis::kEnvSteps) {
+  return "curves_" + suite + (axis == CurveAxis::kWallMinutes ? "_minutes" : "") + ".svg";
+}
+
+// Per method, the mean over seeds of each seed's mean over the bodies of one split (the paper's
+// "average multi-task return" for the training split), and its standard error across seeds.
+bool split_mean(const std::vector<RunEvalRow>& runs, const std::string& suite,
+                const std::string& method, const std::string& split, SummaryRow* out) {
+  std::map<uint64_t, std::pair<double, int>> per_seed;  // seed -> sum, bodies
+  for (const RunEvalRow& r : runs)
+    if (r.suite == suite && r.method == method && r.split == split) {
+      per_seed[r.seed].first += r.mean_return;
+      ++per_seed[r.seed].second;
+    }
+  if (per_seed.empty()) return false;
+  std::vector<double> means;
+  for (const auto& [seed, sum] : per_seed) means.push_back(sum.first / sum.second);
+  out->seeds = static_cast<int>(means.size());
+  mean_and_stderr(means, &out->mean_return, &out->stderr_return);
+  return true;
+}
 
 // Mean +- s.e. with a precision that suits returns (hundreds to thousands).
 std::string cell(const SummaryRow& r) {
@@ -249,7 +270,7 @@ std::string summary_markdown(const GridSpec& grid, const SummaryOptions& opt,
   for (uint64_t s : grid.seeds) seeds.push_back(std::to_string(s));
   std::ostringstream md;
   md << "# Experiment summary\n\n"
-     << "Grid: suites " << join(grid.suites, ", ") << "; methods " << join(grid.archs, ", ")
+     << "Grid: suites " << join(grid.suites, ", ") << "; methods " << join(grid.methods, ", ")
      << "; seeds " << join(seeds, ", ") << "; " << grid.steps << " env steps per run. Written "
      << utc_now() << " by `amorph experiment`.\n\n"
      << "Each finished run's final policy (`policy.amorph`, the actor at the end of training, "
@@ -261,24 +282,39 @@ std::string summary_markdown(const GridSpec& grid, const SummaryOptions& opt,
         "`zero_shot.csv` (per body and method) and `runs.csv` (per run).\n";
   for (const std::string& suite : grid.suites) {
     md << "\n## " << suite << "\n\n![" << suite << ": learning curves across seeds]("
-       << curve_file(suite) << ")\n\n";
+       << curve_file(suite) << ")\n\nAgainst wall-clock minutes: ["
+       << curve_file(suite, CurveAxis::kWallMinutes) << "]("
+       << curve_file(suite, CurveAxis::kWallMinutes) << ").\n\n";
     // Seeds per method, from any of its rows (every body of a run is scored together).
     std::map<std::string, int> seeds_of;
     for (const SummaryRow& r : res.rows)
       if (r.suite == suite) seeds_of[r.method] = r.seeds;
     md << "| body | split |";
-    for (const std::string& a : grid.archs)
+    for (const std::string& a : grid.methods)
       md << " " << a << " (" << seeds_of[a] << (seeds_of[a] == 1 ? " seed" : " seeds") << ") |";
     md << "\n|---|---|";
-    for (size_t i = 0; i < grid.archs.size(); ++i) md << "---:|";
+    for (size_t i = 0; i < grid.methods.size(); ++i) md << "---:|";
     md << "\n";
     for (const auto& [split, env] : summary_bodies(suite)) {
       md << "| " << env << " | " << (split == "test" ? "zero-shot" : "train") << " |";
-      for (const std::string& a : grid.archs) {
+      for (const std::string& a : grid.methods) {
         const SummaryRow* found = nullptr;
         for (const SummaryRow& r : res.rows)
           if (r.suite == suite && r.method == a && r.env == env && r.split == split) found = &r;
         md << " " << (found ? cell(*found) : "-") << " |";
+      }
+      md << "\n";
+    }
+    for (const char* split : {"train", "test"}) {
+      if (std::string(split) == "test" &&
+          sim::suite_morphologies(suite, sim::Split::kTest)->empty())
+        continue;
+      md << "| **mean, " << (std::string(split) == "test" ? "zero-shot" : "training")
+         << " bodies** | " << (std::string(split) == "test" ? "zero-shot" : "train") << " |";
+      for (const std::string& a : grid.methods) {
+        SummaryRow mean;
+        md << " " << (split_mean(res.runs, suite, a, split, &mean) ? "**" + cell(mean) + "**" : "-")
+           << " |";
       }
       md << "\n";
     }
@@ -346,41 +382,55 @@ std::vector<SummaryRow> summarize(const std::vector<RunEvalRow>& rows) {
   return out;
 }
 
-void run_curve(const RunLogs& run, std::vector<double>* steps, std::vector<double>* returns,
-               bool* from_evals) {
-  steps->clear();
+void run_curve(const RunLogs& run, CurveAxis axis, std::vector<double>* x,
+               std::vector<double>* returns, bool* from_evals) {
+  x->clear();
   returns->clear();
   *from_evals = !run.evals.empty();
+  constexpr double kSecondsPerMinute = 60;
   if (*from_evals) {
     for (const RunCurvePoint& p : run_eval_curve(run)) {
-      steps->push_back(static_cast<double>(p.total_steps));
+      const double at =
+          axis == CurveAxis::kEnvSteps ? static_cast<double>(p.total_steps) : p.wall_minutes;
+      if (!std::isfinite(at)) continue;  // an evaluation without its round's metrics row
+      x->push_back(at);
       returns->push_back(p.mean_return);
     }
     return;
   }
-  std::map<int64_t, std::pair<int64_t, std::vector<double>>> rounds;  // round -> steps, returns
+  struct Round {
+    int64_t steps = 0;
+    double seconds = 0;
+    std::vector<double> returns;
+  };
+  std::map<int64_t, Round> rounds;
   for (const MetricsRow& r : run.metrics) {
-    rounds[r.round].first = r.total_steps;
-    rounds[r.round].second.push_back(r.episode_return);
+    Round& round = rounds[r.round];
+    round.steps = r.total_steps;
+    round.seconds = std::max(round.seconds, r.wall_time);
+    round.returns.push_back(r.episode_return);
   }
-  for (const auto& [round, entry] : rounds) {
+  for (const auto& [number, round] : rounds) {
     double sum = 0;
-    for (double v : entry.second) sum += v;
-    steps->push_back(static_cast<double>(entry.first));
-    returns->push_back(sum / static_cast<double>(entry.second.size()));
+    for (double v : round.returns) sum += v;
+    x->push_back(axis == CurveAxis::kEnvSteps ? static_cast<double>(round.steps)
+                                              : round.seconds / kSecondsPerMinute);
+    returns->push_back(sum / static_cast<double>(round.returns.size()));
   }
 }
 
-SeedCurve seed_curve(const std::vector<RunLogs>& seeds, const std::string& label) {
+SeedCurve seed_curve(const std::vector<RunLogs>& seeds, const std::string& label,
+                     CurveAxis axis) {
   SeedCurve c;
   c.label = label;
+  c.axis = axis;
   std::vector<std::vector<double>> xs, ys;
   size_t points = 0;
   double lo = 0, hi = 0;
   for (const RunLogs& run : seeds) {
     std::vector<double> x, y;
     bool evals = true;
-    run_curve(run, &x, &y, &evals);
+    run_curve(run, axis, &x, &y, &evals);
     if (x.empty()) continue;
     c.from_evals = c.from_evals && evals;
     lo = xs.empty() ? x.front() : std::min(lo, x.front());
@@ -413,7 +463,7 @@ SeedCurve seed_curve(const std::vector<RunLogs>& seeds, const std::string& label
     }
     double mean = 0, se = 0;
     mean_and_stderr(at, &mean, &se);
-    c.steps.push_back(x);
+    c.x.push_back(x);
     c.mean.push_back(mean);
     c.stderr_return.push_back(se);
     c.seeds.push_back(static_cast<int>(at.size()));
@@ -427,15 +477,16 @@ std::string seed_curves_svg(const std::vector<SeedCurve>& curves, const std::str
   svg::Bounds b;
   bool all_evals = true;
   for (const SeedCurve& c : curves) {
-    if (!c.steps.empty()) all_evals = all_evals && c.from_evals;
-    for (size_t i = 0; i < c.steps.size(); ++i) {
-      b.extend(c.steps[i], c.mean[i] - c.stderr_return[i]);
-      b.extend(c.steps[i], c.mean[i] + c.stderr_return[i]);
+    if (!c.x.empty()) all_evals = all_evals && c.from_evals;
+    for (size_t i = 0; i < c.x.size(); ++i) {
+      b.extend(c.x[i], c.mean[i] - c.stderr_return[i]);
+      b.extend(c.x[i], c.mean[i] + c.stderr_return[i]);
     }
   }
+  const bool minutes = !curves.empty() && curves.front().axis == CurveAxis::kWallMinutes;
   const svg::PlotFrame f(b.x_max, b.y_min, b.y_max);
   std::ostringstream o;
-  f.begin(o, title, "total env steps",
+  f.begin(o, title, minutes ? "training wall-clock minutes (all resumes together)" : "total env steps",
           all_evals ? "deterministic return, mean over training bodies"
                     : "return, mean over training bodies");
   for (size_t k = 0; k < curves.size(); ++k) {
@@ -446,13 +497,13 @@ std::string seed_curves_svg(const std::vector<SeedCurve>& curves, const std::str
       lo[i] = c.mean[i] - c.stderr_return[i];
       hi[i] = c.mean[i] + c.stderr_return[i];
     }
-    f.band(o, c.steps, lo, hi, colour, kBandOpacity);
-    f.polyline(o, c.steps, c.mean, colour, "stroke-width=\"2\"");
+    f.band(o, c.x, lo, hi, colour, kBandOpacity);
+    f.polyline(o, c.x, c.mean, colour, "stroke-width=\"2\"");
     int most = 0;
     for (int n : c.seeds) most = std::max(most, n);
     std::string name =
         c.label + " (" + std::to_string(most) + (most == 1 ? " seed" : " seeds") + ")";
-    if (!c.from_evals && !c.steps.empty()) name += ", training episodes";
+    if (!c.from_evals && !c.x.empty()) name += ", training episodes";
     f.legend(o, static_cast<int>(k), colour, name);
   }
   const int lines = static_cast<int>(curves.size());
@@ -561,11 +612,11 @@ bool write_summary(const GridSpec& grid, const std::string& out_dir, const Summa
   };
   // The curves: every run with rounds, finished or not.
   for (const std::string& suite : grid.suites) {
-    std::vector<SeedCurve> curves;
-    for (const std::string& arch : grid.archs) {
+    std::vector<SeedCurve> curves, curves_minutes;
+    for (const std::string& method : grid.methods) {
       std::vector<RunLogs> seeds;
       for (const GridRun& run : runs) {
-        if (run.suite != suite || run.arch != arch || unreadable.count(run.dir)) continue;
+        if (run.suite != suite || run.method != method || unreadable.count(run.dir)) continue;
         RunLogs logs;
         logs.label = run.label();
         std::string why;
@@ -578,10 +629,15 @@ bool write_summary(const GridSpec& grid, const std::string& out_dir, const Summa
         }
         seeds.push_back(std::move(logs));
       }
-      curves.push_back(seed_curve(seeds, arch));
+      const GridMethod* m = find_grid_method(method);
+      curves.push_back(seed_curve(seeds, m ? m->title : method));
+      curves_minutes.push_back(seed_curve(seeds, m ? m->title : method, CurveAxis::kWallMinutes));
     }
     if (!write(curve_file(suite),
-               seed_curves_svg(curves, suite + ": mean over seeds +- standard error")))
+               seed_curves_svg(curves, suite + ": mean over seeds +- standard error")) ||
+        !write(curve_file(suite, CurveAxis::kWallMinutes),
+               seed_curves_svg(curves_minutes,
+                               suite + ": mean over seeds +- s.e., by training time")))
       return false;
   }
   if (!write("runs.csv", table_csv(result->runs)) ||

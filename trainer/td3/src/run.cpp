@@ -60,6 +60,11 @@ std::string metrics_path(const std::string& d) { return d + "/metrics.csv"; }
 std::string eval_path(const std::string& d) { return d + "/eval.csv"; }
 std::string curve_path(const std::string& d) { return d + "/learning_curve.svg"; }
 std::string best_policy_path(const std::string& d) { return d + "/best_policy.amorph"; }
+std::string kept_policy_path(const std::string& d, int64_t steps) {
+  char name[48];
+  std::snprintf(name, sizeof name, "policy_%012lld.amorph", static_cast<long long>(steps));
+  return d + "/policies/" + name;
+}
 
 bool write_file_atomic(const std::string& path, const std::string& content, std::string* error) {
   return io::write_file_atomic(path, content.data(), content.size(), error);
@@ -154,6 +159,17 @@ RunResult run_training(const TrainConfig& config, const RunOptions& opt) {
     if (!write_policy_file(policy_path(opt.out_dir), policy, &error) ||
         !io::write_file_atomic(curve_path(opt.out_dir), svg.data(), svg.size(), &error))
       return false;
+    if (with_state && opt.keep_policies) {
+      const std::string kept = kept_policy_path(opt.out_dir, trainer.counters().total_steps);
+      std::error_code made_ec;
+      std::filesystem::create_directories(std::filesystem::path(kept).parent_path(), made_ec);
+      if (made_ec) {
+        error = "cannot create " + std::filesystem::path(kept).parent_path().string() + ": " +
+                made_ec.message();
+        return false;
+      }
+      if (!write_policy_file(kept, policy, &error)) return false;
+    }
     return !with_state || trainer.save(ckpt, &error);
   };
 

@@ -1,4 +1,4 @@
-// Experiment grids: every combination of suite x architecture x seed, each an ordinary
+// Experiment grids: every combination of suite x method x seed, each an ordinary
 // `amorph train` run in a directory of its own, and the summary across seeds: learning curves
 // with standard-error bands and the zero-shot table (docs/training.md, "Experiment grids").
 // `amorph experiment` (cli/cmd_experiment.cpp) starts the runs as child processes; this part
@@ -6,13 +6,15 @@
 // and how the summary is computed and written.
 //
 // An experiment directory OUT:
-//   OUT/grid.txt                    the grid of the last invocation (suites, archs, seeds, steps,
-//                                   the train options); --summary-only reads it
-//   OUT/<suite>/<arch>/seed<k>/     one `amorph train` run (run.h's files), plus train.log (the
+//   OUT/grid.txt                    the grid of the last invocation (suites, methods, seeds,
+//                                   steps, the train options); --summary-only reads it
+//   OUT/<suite>/<method>/seed<k>/   one `amorph train` run (run.h's files), plus train.log (the
 //                                   child's output, appended per invocation), run.lock (held
 //                                   while a trainer works there) and final_eval.csv (the
 //                                   summary's evaluations of its final policy, kept as a cache)
 //   OUT/summary/                    summary.md, zero_shot.csv, runs.csv, curves_<suite>.svg
+//                                   (against env steps), curves_<suite>_minutes.svg (against
+//                                   training wall-clock minutes)
 //
 // Resumption: a run whose policy.amorph says training_steps >= the grid's steps (and which has a
 // checkpoint) is finished and never started again; one with a checkpoint short of it resumes
@@ -38,29 +40,48 @@
 
 namespace amorph::trainer {
 
-// What an experiment runs: every suite x arch x seed, each to `steps` total env steps.
+// A method of the paper's comparisons: an architecture with the network settings that make the
+// variant (the graph an SMP or NerveNet policy passes messages along, the transformer without
+// its conditional decoder). The one table of them is grid_methods(); every setting is a field
+// of the network (config_fields' keys), so that a run's policy file shows which method made it.
+struct GridMethod {
+  std::string name;   // the directory and the tables' name: "transformer", "smp-star", ...
+  std::string arch;   // the trainer's --arch
+  std::vector<std::pair<std::string, std::string>> settings;  // config key, value (train --key)
+  std::string title;  // the pictures' legend: "AMORPHEUS", "SMP, star graph", ...
+};
+
+// Every method a grid may name, in the order --help lists them.
+const std::vector<GridMethod>& grid_methods();
+// The method of that name; null when there is none.
+const GridMethod* find_grid_method(const std::string& name);
+std::vector<std::string> grid_method_names();
+
+// What an experiment runs: every suite x method x seed, each to `steps` total env steps.
 struct GridSpec {
   std::vector<std::string> suites;      // sim::suite_names() entries
-  std::vector<std::string> archs;       // "transformer", "smp", "nervenet"
+  std::vector<std::string> methods;     // grid_methods() names
   std::vector<uint64_t> seeds;          // distinct
   int64_t steps = 0;                    // each run's target total_steps (train --steps)
   std::vector<std::string> train_args;  // passed to every `amorph train` as given
 };
 
-// The architectures a grid may name (the trainer's).
-std::vector<std::string> grid_arch_names();
-// "" when the grid can run, else what is wrong: an unknown suite or architecture (with the
-// known ones), a name given twice, no seeds or a repeated seed, steps < 1.
+// "" when the grid can run, else what is wrong: an unknown suite or method (with the known
+// ones), a name given twice, no seeds or a repeated seed, steps < 1, a train option that a
+// method sets itself (--graph with smp-star).
 std::string check_grid(const GridSpec& grid);
 
 // One cell of the grid.
 struct GridRun {
-  int index = 0;  // position in grid order: suites outermost, then archs, then seeds
-  std::string suite, arch;
+  int index = 0;  // position in grid order: suites outermost, then methods, then seeds
+  std::string suite, method;
   uint64_t seed = 0;
-  std::string dir;            // OUT/<suite>/<arch>/seed<k>
-  std::string label() const;  // "<suite>/<arch>/seed<k>"
+  std::string dir;            // OUT/<suite>/<method>/seed<k>
+  std::string label() const;  // "<suite>/<method>/seed<k>"
 };
+// The `amorph train` options that make `method` (--arch and its settings), to go before the
+// grid's own train_args. Empty for an unknown method.
+std::vector<std::string> method_train_args(const std::string& method);
 
 // Every run of the grid under out_dir, in grid order.
 std::vector<GridRun> grid_runs(const GridSpec& grid, const std::string& out_dir);
@@ -80,7 +101,7 @@ struct RunStatus {
 };
 // The state of `run` against `target_steps` (see Resumption above). False and *error when the
 // directory holds a checkpoint but no loadable policy, or a run of another cell (trained on other
-// bodies or with another architecture).
+// bodies, or with another architecture or method settings than the policy file records).
 bool read_run_status(const GridRun& run, int64_t target_steps, RunStatus* status,
                      std::string* error);
 
@@ -90,8 +111,9 @@ int threads_per_job(int cores, int jobs);
 inline constexpr int64_t kEvalPointsPerRun = 20;
 int64_t default_eval_every(int64_t steps);
 
-// OUT/grid.txt: one "key=value" per line (suites, archs, seeds comma-separated; steps; one
-// train_arg line per argument, so values with spaces or commas survive).
+// OUT/grid.txt: one "key=value" per line (suites, methods, seeds comma-separated; steps; one
+// train_arg line per argument, so values with spaces or commas survive). A file of an earlier
+// version names the methods "archs": read the same way.
 std::string grid_file_path(const std::string& out_dir);
 bool write_grid_file(const std::string& out_dir, const GridSpec& grid, std::string* error);
 bool read_grid_file(const std::string& out_dir, GridSpec* grid, std::string* error);
@@ -100,7 +122,7 @@ bool read_grid_file(const std::string& out_dir, GridSpec* grid, std::string* err
 
 // One body evaluated with one run's final policy (runs.csv and each run's final_eval.csv).
 struct RunEvalRow {
-  std::string suite, method;  // method: the architecture
+  std::string suite, method;  // method: a grid_methods() name
   uint64_t seed = 0;          // the run's training seed
   std::string split;          // "test" (zero-shot: held out) or "train"
   std::string env;            // the body
@@ -172,18 +194,21 @@ std::vector<SummaryRow> summarize(const std::vector<RunEvalRow>& rows);
 // (linear interpolation between a seed's own points) and its standard error.
 struct SeedCurve {
   std::string label;
-  std::vector<double> steps, mean, stderr_return;
+  CurveAxis axis = CurveAxis::kEnvSteps;  // what x counts
+  std::vector<double> x, mean, stderr_return;
   std::vector<int> seeds;  // how many seeds each point averages
   bool from_evals = true;  // deterministic evaluations (eval.csv), else training episodes
 };
-// A run's own curve: its evaluations' mean over the training envs (run_eval_curve), or, without
+// A run's own curve against `axis` (total env steps, or training wall-clock minutes, all resumes
+// together): its evaluations' mean over the training envs (run_eval_curve), or, without
 // evaluations, each round's mean first-episode return over the envs (metrics.csv).
-void run_curve(const RunLogs& run, std::vector<double>* steps, std::vector<double>* returns,
-               bool* from_evals);
+void run_curve(const RunLogs& run, CurveAxis axis, std::vector<double>* x,
+               std::vector<double>* returns, bool* from_evals);
 // Several seeds of one method on a common grid of as many points as the longest seed's curve.
-SeedCurve seed_curve(const std::vector<RunLogs>& seeds, const std::string& label);
+SeedCurve seed_curve(const std::vector<RunLogs>& seeds, const std::string& label,
+                     CurveAxis axis = CurveAxis::kEnvSteps);
 // The methods of one suite in one picture: the mean line and a +-s.e. band per method, against
-// total env steps; drawn with the same frame as learning_curve_svg.
+// the curves' axis; drawn with the same frame as learning_curve_svg.
 std::string seed_curves_svg(const std::vector<SeedCurve>& curves, const std::string& title);
 
 struct SummaryOptions {

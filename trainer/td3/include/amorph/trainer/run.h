@@ -11,6 +11,9 @@
 //                       so far (when evaluating): returns swing between evaluations, and this
 //                       is the one to deploy
 //   learning_curve.svg  the curves of metrics.csv (and eval.csv), redrawn with every checkpoint
+//   policies/policy_<steps>.amorph
+//                       with keep_policies: every checkpoint's actor, kept (steps: total env
+//                       steps, 12 digits, so that names sort in training order)
 //   config.json         written by the caller (on_start), e.g. `amorph train`
 // Every file is replaced atomically (temporary file, fsync, rename); metrics rows are appended.
 //
@@ -49,6 +52,7 @@ struct RunOptions {
   int64_t checkpoint_every = 50000;  // steps; 0: only at exit
   int64_t eval_every = 0;            // steps; 0: no evaluations during training
   int eval_episodes = 5;
+  bool keep_policies = false;        // keep every checkpoint's policy under DIR/policies/
   double max_minutes = 0;            // wall-clock budget of this invocation; 0: none
   double progress_seconds = 30;      // progress line interval inside long update phases
   std::string program_version = "";  // for the policy metadata
@@ -90,6 +94,8 @@ std::string metrics_path(const std::string& dir);
 std::string eval_path(const std::string& dir);
 std::string curve_path(const std::string& dir);
 std::string best_policy_path(const std::string& dir);
+// DIR/policies/policy_<steps>.amorph: the policy a checkpoint at `steps` kept (keep_policies).
+std::string kept_policy_path(const std::string& dir, int64_t steps);
 
 // Writes `content` to `path` atomically and durably (temporary file, fsync, rename).
 bool write_file_atomic(const std::string& path, const std::string& content, std::string* error);
