@@ -459,7 +459,7 @@ int run_experiment(int argc, char** argv) {
   std::string methods_help = "methods:";
   for (const trainer::GridMethod& m : trainer::grid_methods())
     methods_help += "\n      " + m.name + std::string(std::max<size_t>(1, 28 - m.name.size()), ' ') +
-                    m.title;
+                    m.description;
   args.option("--methods", "M,M,...", methods_help, "transformer");
   args.option("--seeds", "K,K,...", "training seeds (distinct integers >= 0)", "1,2,3");
   args.option("--steps", "N", "total env steps of every run (train --steps)");
@@ -697,7 +697,7 @@ int run_experiment(int argc, char** argv) {
   if (!result.errors.empty()) code = 1;
   std::fprintf(stderr,
                "amorph experiment: summary in %s/summary (summary.md, zero_shot.csv, "
-               "runs.csv, curves_<suite>.svg)%s\n",
+               "runs.csv, curves_<suite>[_minutes].svg)%s\n",
                out.c_str(),
                result.missing.empty() ? "" : "; runs not finished are listed in summary.md");
   if (code == 1) std::fprintf(stderr, "amorph experiment: some runs failed (see above)\n");

@@ -190,7 +190,7 @@ TEST(Experiment, GridRunsEveryCellResumesRerunsNothingAndSummarizes) {
   const std::string svg = slurp(out + "/summary/curves_walker++.svg");
   EXPECT_NE(svg.find("<polygon"), std::string::npos) << "a standard-error band";
   EXPECT_NE(svg.find("AMORPHEUS (2 seeds)"), std::string::npos);
-  EXPECT_NE(svg.find("SMP, star graph (2 seeds)"), std::string::npos);
+  EXPECT_NE(svg.find("SMP, star (2 seeds)"), std::string::npos);
   const std::string by_time = slurp(out + "/summary/curves_walker++_minutes.svg");
   EXPECT_NE(by_time.find("training wall-clock minutes"), std::string::npos);
   EXPECT_NE(by_time.find("AMORPHEUS (2 seeds)"), std::string::npos);
@@ -223,7 +223,7 @@ TEST(Experiment, GridRunsEveryCellResumesRerunsNothingAndSummarizes) {
   GridRun other = runs[2];  // walker++/smp-star/seed1
   other.method = "smp-line";
   ASSERT_FALSE(read_run_status(other, 150, &status, &error));
-  EXPECT_NE(error.find("is not SMP, line graph (graph: star vs line)"), std::string::npos)
+  EXPECT_NE(error.find("is not SMP on a line graph (graph: star vs line)"), std::string::npos)
       << error;
   other.method = "transformer";
   ASSERT_FALSE(read_run_status(other, 150, &status, &error));
@@ -323,7 +323,7 @@ TEST(Experiment, RefusesBadGridsBeforeStartingAnything) {
       {" --suites walker++ --methods transformer,gnn", "unknown method 'gnn'; methods: "},
       {" --suites walker++ --methods smp,smp", "method 'smp' is given twice"},
       {" --suites walker++ --methods smp-star --graph line",
-       "--graph is set by the method 'smp-star' (SMP, star graph)"},
+       "--graph is set by the method 'smp-star' (SMP on a star graph)"},
       {" --suites walker++ --methods transformer-no-conditioning --condition-decoder 1",
        "--condition-decoder is set by the method 'transformer-no-conditioning'"},
       {" --suites walker++ --keep-policies 2", "--keep-policies must be 0 or 1"},
@@ -378,6 +378,8 @@ TEST(Experiment, EveryMethodIsItsArchitectureWithNetworkSettingsOnly) {
     }
     EXPECT_EQ(config_differences(*base, with).size(), m.settings.size()) << m.name;
     EXPECT_FALSE(m.title.empty()) << m.name;
+    // The legend column of the pictures holds about 32 characters: the title and " (3 seeds)".
+    EXPECT_LE(m.title.size(), 20u) << m.name;
   }
 }
 

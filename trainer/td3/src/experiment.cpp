@@ -54,19 +54,22 @@ const std::vector<GridMethod>& grid_methods() {
   // architecture as the reference trains it, and the variants with another graph or without the
   // raw token before the decoder (the reference's amorpheus_no_conditioning scripts).
   static const std::vector<GridMethod> methods = {
-      {"transformer", TransformerConfig::kName, {}, "AMORPHEUS"},
+      {"transformer", TransformerConfig::kName, {}, "AMORPHEUS", "AMORPHEUS"},
       {"transformer-no-conditioning",
        TransformerConfig::kName,
        {{"condition_decoder", "0"}},
-       "AMORPHEUS, no conditional decoder"},
-      {"smp", SmpConfig::kName, {}, "SMP"},
-      {"smp-star", SmpConfig::kName, {{"graph", "star"}}, "SMP, star graph"},
-      {"smp-line", SmpConfig::kName, {{"graph", "line"}}, "SMP, line graph"},
-      {"nervenet", NerveNetConfig::kName, {}, "NerveNet"},
-      {"nervenet-star", NerveNetConfig::kName, {{"graph", "star"}}, "NerveNet, star graph"},
-      {"nervenet-line", NerveNetConfig::kName, {{"graph", "line"}}, "NerveNet, line graph"},
-      {"nervenet-full", NerveNetConfig::kName, {{"graph", "full"}},
-       "NerveNet, fully connected"},
+       "AMORPHEUS, no cond.",
+       "AMORPHEUS without the raw token before the decoder"},
+      {"smp", SmpConfig::kName, {}, "SMP", "SMP on the body's tree"},
+      {"smp-star", SmpConfig::kName, {{"graph", "star"}}, "SMP, star", "SMP on a star graph"},
+      {"smp-line", SmpConfig::kName, {{"graph", "line"}}, "SMP, line", "SMP on a line graph"},
+      {"nervenet", NerveNetConfig::kName, {}, "NerveNet", "NerveNet on the body's graph"},
+      {"nervenet-star", NerveNetConfig::kName, {{"graph", "star"}}, "NerveNet, star",
+       "NerveNet on a star graph"},
+      {"nervenet-line", NerveNetConfig::kName, {{"graph", "line"}}, "NerveNet, line",
+       "NerveNet on a line graph"},
+      {"nervenet-full", NerveNetConfig::kName, {{"graph", "full"}}, "NerveNet, full",
+       "NerveNet on the fully connected graph"},
   };
   return methods;
 }
@@ -117,7 +120,7 @@ std::string check_grid(const GridSpec& grid) {
     for (size_t i = 0; i < own.size(); i += 2)
       if (std::find(grid.train_args.begin(), grid.train_args.end(), own[i]) !=
           grid.train_args.end())
-        return own[i] + " is set by the method '" + name + "' (" + m->title +
+        return own[i] + " is set by the method '" + name + "' (" + m->description +
                "); choose the method instead of passing it";
   }
   std::set<uint64_t> seeds;
@@ -219,7 +222,7 @@ bool read_run_status(const GridRun& run, int64_t target_steps, RunStatus* status
     }
   if (std::vector<std::string> diff = config_differences(*have_config, want_config);
       !diff.empty()) {
-    *error = run.label() + ": " + run.dir + " holds a run that is not " + method->title + " (" +
+    *error = run.label() + ": " + run.dir + " holds a run that is not " + method->description + " (" +
              join(diff, "; ") + ")";
     return false;
   }

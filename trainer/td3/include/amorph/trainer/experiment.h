@@ -48,7 +48,8 @@ struct GridMethod {
   std::string name;   // the directory and the tables' name: "transformer", "smp-star", ...
   std::string arch;   // the trainer's --arch
   std::vector<std::pair<std::string, std::string>> settings;  // config key, value (train --key)
-  std::string title;  // the pictures' legend: "AMORPHEUS", "SMP, star graph", ...
+  std::string title;        // the pictures' legend, short: "AMORPHEUS", "SMP, star", ...
+  std::string description;  // a sentence's worth for --help and errors
 };
 
 // Every method a grid may name, in the order --help lists them.
