@@ -48,9 +48,11 @@ if(TARGET amorph_bridge)
   target_compile_definitions(amorph PRIVATE AMORPH_HAVE_BRIDGE=1)
 endif()
 
-# trainer/td3: amorph train, amorph eval, amorph curves.
+# trainer/td3: amorph train, amorph eval, amorph curves, amorph attention.
 if(TARGET amorph_trainer)
   target_sources(amorph PRIVATE cmd_train.cpp cmd_eval.cpp cmd_curves.cpp)
+  # amorph attention: the paper's attention analysis (rollouts through sim_driver.cpp).
+  target_sources(amorph PRIVATE cmd_attention.cpp)
   # amorph experiment: grids of train runs as child processes (child_process.cpp), their summary.
   target_sources(amorph PRIVATE cmd_experiment.cpp child_process.cpp)
   target_link_libraries(amorph PRIVATE amorph_trainer)

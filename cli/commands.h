@@ -36,6 +36,7 @@ int run_train(int argc, char** argv);  // cmd_train.cpp: TD3 over many morpholog
 int run_eval(int argc, char** argv);   // cmd_eval.cpp: the deterministic policy on episodes
 int run_curves(int argc, char** argv);  // cmd_curves.cpp: runs compared against wall-clock time
 int run_experiment(int argc, char** argv);  // cmd_experiment.cpp: grids of runs, their summary
+int run_attention(int argc, char** argv);  // cmd_attention.cpp: the paper's attention analysis
 #endif
 
 }  // namespace amorph::cli

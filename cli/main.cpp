@@ -43,6 +43,8 @@ const Command kCommands[] = {
     {"curves", "several training runs in one picture, against wall-clock minutes", run_curves},
     {"experiment", "a grid of training runs (suites x archs x seeds), resumable; curves and zero-shot table",
      run_experiment},
+    {"attention", "a transformer's attention masks on a rollout, as the paper analyses them",
+     run_attention},
 #endif
 };
 
@@ -74,6 +76,7 @@ const AbsentCommand kAbsentCommands[] = {
     {"eval", "the trainer (-DAMORPH_BUILD_SIM=ON -DAMORPH_BUILD_TRAINER=ON)"},
     {"curves", "the trainer (-DAMORPH_BUILD_SIM=ON -DAMORPH_BUILD_TRAINER=ON)"},
     {"experiment", "the trainer (-DAMORPH_BUILD_SIM=ON -DAMORPH_BUILD_TRAINER=ON)"},
+    {"attention", "the trainer (-DAMORPH_BUILD_SIM=ON -DAMORPH_BUILD_TRAINER=ON)"},
 #endif
     {nullptr, nullptr},
 };

@@ -4,10 +4,14 @@
 
 namespace amorph::cli {
 
-void add_sim_options(ArgParser& args, bool random_flag) {
+void add_sim_options(ArgParser& args, bool random_flag, bool stdin_policy) {
   args.option("--env", "NAME|FILE.xml",
               "a morphology name (amorph morphologies lists them) or an MJCF file", "", true);
-  args.option("--policy", "FILE", "a policy file (actor) to choose the actions");
+  if (stdin_policy)
+    args.option("--policy", "FILE|-",
+                "a policy file (actor) to choose the actions ('-': standard input)");
+  else
+    args.option("--policy", "FILE", "a policy file (actor) to choose the actions");
   if (random_flag) args.flag("--random", "actions U(-1, 1) from the seed instead of a policy");
   args.option("--seed", "S", "seed of the env's reset noise (and of random actions: S + 1)", "1");
   args.flag("--fixed-limb-types",
@@ -20,6 +24,18 @@ void add_sim_options(ArgParser& args, bool random_flag) {
 }
 
 std::unique_ptr<SimDriver> SimDriver::create(ArgParser& args, std::string* error) {
+  if (!args.has("--policy")) return create(args, nullptr, "", error);
+  const std::string path = args.str("--policy");
+  LoadResult loaded = Policy::load_file(path);
+  if (!loaded.ok()) {
+    *error = path + ": " + loaded.message + " [" + to_string(loaded.error) + "]";
+    return nullptr;
+  }
+  return create(args, loaded.policy, path, error);
+}
+
+std::unique_ptr<SimDriver> SimDriver::create(ArgParser& args, std::shared_ptr<const Policy> policy,
+                                             const std::string& path, std::string* error) {
   std::unique_ptr<SimDriver> driver(new SimDriver());
   const long long seed = args.integer("--seed");
   if (args.failed()) {
@@ -50,18 +66,12 @@ std::unique_ptr<SimDriver> SimDriver::create(ArgParser& args, std::string* error
   driver->tokens_.assign(static_cast<size_t>(env.limbs()) * env.features_per_limb(), 0.0f);
   driver->actions_.assign(env.limbs(), 0.0f);
 
-  if (!args.has("--policy")) {
+  if (!policy) {
     driver->action_rng_.reseed(driver->seed_ + 1);
     driver->actor_ = "random U(-1, 1)";
     return driver;
   }
-  const std::string path = args.str("--policy");
-  LoadResult loaded = Policy::load_file(path);
-  if (!loaded.ok()) {
-    *error = path + ": " + loaded.message + " [" + to_string(loaded.error) + "]";
-    return nullptr;
-  }
-  const NetworkConfig& c = loaded.policy->config();
+  const NetworkConfig& c = policy->config();
   if (c.features_per_token != env.features_per_limb()) {
     *error = path + ": the policy reads " + std::to_string(c.features_per_token) +
              " features per token (layout '" + c.token_layout + "'), but " +
@@ -77,12 +87,12 @@ std::unique_ptr<SimDriver> SimDriver::create(ArgParser& args, std::string* error
   if (c.token_layout != env.token_layout())
     std::fprintf(stderr, "warning: the policy's token layout is '%s', the env's '%s'\n",
                  c.token_layout.c_str(), env.token_layout());
-  SessionResult session = Session::create(loaded.policy, env.limbs());
+  SessionResult session = Session::create(policy, env.limbs());
   if (!session.ok()) {
     *error = path + ": " + session.message;
     return nullptr;
   }
-  driver->policy_ = loaded.policy;
+  driver->policy_ = policy;
   driver->session_ = std::move(session.session);
   driver->actor_ = "policy " + path;
   return driver;
@@ -94,11 +104,25 @@ bool SimDriver::act(const float* tokens, float* actions, std::string* error) {
     for (int i = 0; i < n; ++i) actions[i] = static_cast<float>(action_rng_.uniform(-1.0, 1.0));
     return true;
   }
-  const ActStatus status = session_->act(tokens, env_->parents().data(), n, actions);
+  const ActStatus status = session_->act(tokens, env_->parents().data(), n, actions,
+                                         attention_.empty() ? nullptr : attention_.data());
   if (status != ActStatus::kOk) {
     *error = std::string("the policy failed: ") + to_string(status);
     return false;
   }
+  return true;
+}
+
+bool SimDriver::record_attention(std::string* error) {
+  const TransformerConfig* t = policy_ ? policy_->config().as<TransformerConfig>() : nullptr;
+  if (!t) {
+    *error = policy_ ? std::string("attention masks exist for the transformer only, not for ") +
+                           policy_->config().architecture_name() + " policies"
+                     : "random actions have no attention";
+    return false;
+  }
+  const int n = env_->limbs();
+  attention_.assign(session_->attention_floats(&n, 1), 0.0f);
   return true;
 }
 

@@ -20,8 +20,9 @@
 namespace amorph::cli {
 
 // Declares --env, --policy, --random, --seed, --fixed-limb-types,
-// --recompute-kinematics, --xpos-aliasing.
-void add_sim_options(ArgParser& args, bool random_flag);
+// --recompute-kinematics, --xpos-aliasing. stdin_policy: the command loads --policy itself and
+// takes '-' (standard input) for it, which the help then says.
+void add_sim_options(ArgParser& args, bool random_flag, bool stdin_policy = false);
 
 struct EpisodeStats {
   int finished = 0, terminated = 0, truncated = 0, unstable = 0;
@@ -36,6 +37,10 @@ class SimDriver {
   // Reads the options add_sim_options declared; on failure returns null and sets *error.
   // Without --policy the actions are U(-1, 1) from Rng(seed + 1) (the env has Rng(seed)).
   static std::unique_ptr<SimDriver> create(ArgParser& args, std::string* error);
+  // The same with a policy the command loaded itself (null: random actions), `name` naming it in
+  // messages (its path). Reads every option of add_sim_options but --policy.
+  static std::unique_ptr<SimDriver> create(ArgParser& args, std::shared_ptr<const Policy> policy,
+                                           const std::string& name, std::string* error);
 
   sim::Env& env() { return *env_; }
   const std::string& actor_description() const { return actor_; }  // "random U(-1, 1)", ...
@@ -43,6 +48,12 @@ class SimDriver {
 
   // Fills actions (limbs) for tokens (limbs x F); false and *error if the policy failed.
   bool act(const float* tokens, float* actions, std::string* error);
+
+  // From now on every act() also keeps the policy's attention (Session::act's output): false
+  // and *error unless the actions come from a transformer policy.
+  bool record_attention(std::string* error);
+  // The latest act()'s attention, (layers x heads x limbs x limbs); empty unless recorded.
+  const std::vector<float>& attention() const { return attention_; }
 
   // Called after every reset (the env's first state too) and after every step.
   using OnReset = std::function<void(int episode)>;
@@ -63,7 +74,7 @@ class SimDriver {
   sim::Rng action_rng_;
   std::string actor_;
   uint64_t seed_ = 0;
-  std::vector<float> tokens_, actions_;
+  std::vector<float> tokens_, actions_, attention_;
 };
 
 }  // namespace amorph::cli

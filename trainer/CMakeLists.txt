@@ -48,8 +48,11 @@ target_link_libraries(amorph_nn PUBLIC Threads::Threads)
 
 # trainer/td3: amorph_trainer, the TD3 loop over many morphologies: replay buffers, the round and
 # update schedule, checkpoints, metrics and the learning-curve picture, evaluation through the
-# runtime (`amorph train`, `amorph eval`). Depends on amorph_nn and amorph_sim.
+# runtime (`amorph train`, `amorph eval`), the attention analysis's statistics and pictures
+# (`amorph attention`). Depends on amorph_nn and amorph_sim.
 add_library(amorph_trainer STATIC
+  td3/src/attention.cpp
+  td3/src/attention_report.cpp
   td3/src/binary_io.cpp
   td3/src/evaluate.cpp
   td3/src/experiment.cpp

@@ -41,6 +41,20 @@ if(TARGET amorph_trainer)
   amorph_test(trainer_td3_learning_test LABEL trainer SOURCES td3_learning_test.cpp
               LIBS amorph_trainer)
   amorph_test(trainer_td3_config_test LABEL trainer SOURCES td3_config_test.cpp LIBS amorph_trainer)
+  # The attention analysis (attention.h, attention_report.h) on hand-computed masks and a real
+  # rollout, and `amorph attention` through the binary on the shipped policies.
+  amorph_test(trainer_td3_attention_test LABEL trainer SOURCES td3_attention_test.cpp
+              LIBS amorph_trainer)
+  target_compile_definitions(trainer_td3_attention_test PRIVATE
+                             AMORPH_WALKER_POLICY="${PROJECT_SOURCE_DIR}/policies/walkers_small.amorph")
+  amorph_test(trainer_td3_attention_cli_test LABEL trainer SOURCES td3_attention_cli_test.cpp
+              LIBS amorph_trainer)
+  target_compile_definitions(trainer_td3_attention_cli_test PRIVATE
+      AMORPH_BINARY="$<TARGET_FILE:amorph>"
+      AMORPH_WALKER_POLICY="${PROJECT_SOURCE_DIR}/policies/walkers_small.amorph"
+      AMORPH_SMP_WALKER_POLICY="${PROJECT_SOURCE_DIR}/policies/walkers_smp_small.amorph"
+      AMORPH_NERVENET_WALKER_POLICY="${PROJECT_SOURCE_DIR}/policies/walkers_nervenet_small.amorph")
+  add_dependencies(trainer_td3_attention_cli_test amorph)
 endif()
 
 # `mpirun -n 2 amorph train` against one process (trainer/mpi, docs/scale.md): built with MPI.

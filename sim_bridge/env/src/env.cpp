@@ -28,6 +28,7 @@
 
 #include "amorph/body_graph.h"
 #include "amorph/sim/rng.h"
+#include "amorph/sim/token_layout.h"
 
 namespace amorph::sim {
 namespace {
@@ -273,9 +274,7 @@ std::string Env::Impl::check_and_index() {
   }
 
   features = morph.features_per_limb();
-  token_layout = morph.type_slots == 4   ? "smp-limb-19"
-                 : morph.type_slots == 6 ? "nervenet-limb-21"
-                                         : "limb-" + std::to_string(features);
+  token_layout = token_layout_name(morph.type_slots);
   dt = m->opt.timestep * morph.frame_skip;
   jacp.assign(3 * static_cast<size_t>(m->nv), 0);
   jacr.assign(3 * static_cast<size_t>(m->nv), 0);
@@ -419,6 +418,7 @@ void Env::observe(float* tokens) const noexcept {
   const mjModel* m = s.model.get();
   const mjData* d = s.data.get();
   const int n = limbs(), F = s.features, slots = s.morphology.type_slots, nv = m->nv;
+  const TokenFields fields{slots};
   const double torso_x = d->xpos[3 * 1 + 0];
   const bool aliasing = s.options.mujoco_py_xpos_aliasing;
   for (int i = 0; i < n; ++i) {
@@ -426,9 +426,10 @@ void Env::observe(float* tokens) const noexcept {
     float* t = tokens + static_cast<size_t>(i) * F;
     // With the reference's aliasing (EnvOptions) the torso reads 0 and the rest their world x.
     const double x_offset = aliasing ? (i == 0 ? torso_x : 0.0) : torso_x;
-    t[0] = static_cast<float>(d->xpos[3 * b] - x_offset);
-    t[1] = static_cast<float>(d->xpos[3 * b + 1]);
-    t[2] = static_cast<float>(d->xpos[3 * b + 2]);
+    float* xpos = t + TokenFields::kXpos;
+    xpos[0] = static_cast<float>(d->xpos[3 * b] - x_offset);
+    xpos[1] = static_cast<float>(d->xpos[3 * b + 1]);
+    xpos[2] = static_cast<float>(d->xpos[3 * b + 2]);
     if (aliasing && i == 0) {
       // mj_jacBody at the torso's xpos after the reference zeroed its x in place.
       const mjtNum point[3] = {0.0, d->xpos[3 * b + 1], d->xpos[3 * b + 2]};
@@ -442,13 +443,17 @@ void Env::observe(float* tokens) const noexcept {
         linear += s.jacp[r * nv + v] * d->qvel[v];
         angular += s.jacr[r * nv + v] * d->qvel[v];
       }
-      t[3 + r] = static_cast<float>(std::clamp(linear, -kXvelpClip, kXvelpClip));
-      t[6 + r] = static_cast<float>(angular);
+      t[TokenFields::kXvelp + r] =
+          static_cast<float>(std::clamp(linear, -kXvelpClip, kXvelpClip));
+      t[TokenFields::kXvelr + r] = static_cast<float>(angular);
     }
-    quat_to_expmap(d->xquat + 4 * b, t + 9);
-    for (int k = 0; k < slots; ++k) t[12 + k] = 0.0f;
-    if (s.type_slot[i] >= 0) t[12 + s.type_slot[i]] = 1.0f;
-    float* joint = t + 12 + slots;
+    quat_to_expmap(d->xquat + 4 * b, t + TokenFields::kExpmap);
+    float* type = t + TokenFields::kLimbType;
+    for (int k = 0; k < slots; ++k) type[k] = 0.0f;
+    if (s.type_slot[i] >= 0) type[s.type_slot[i]] = 1.0f;
+    // The angle and the range follow each other: joint[0] is the angle, joint[1..2] the range.
+    static_assert(TokenFields{}.range() == TokenFields{}.angle() + 1);
+    float* joint = t + fields.angle();
     if (i == 0) {
       joint[0] = joint[1] = joint[2] = 0.0f;
     } else {

@@ -23,103 +23,12 @@
 #include "amorph/trainer/experiment.h"
 #include "amorph/trainer/run.h"
 #include "amorph/trainer/trainer.h"
+#include "csv_table.h"
 #include "svg_plot.h"
 
 namespace amorph::trainer {
 
 namespace {
-
-// ---- CSV through a row type's columns() table ----------------------------------------------
-
-
-std::string format_field(const std::string& v) { return csv_quote(v); }
-std::string format_field(double v) {
-  char buf[40];
-  std::snprintf(buf, sizeof buf, "%.9g", v);  // what metrics.csv and amorph eval --json print
-  return buf;
-}
-std::string format_field(int v) { return std::to_string(v); }
-std::string format_field(int64_t v) { return std::to_string(v); }
-std::string format_field(uint64_t v) { return std::to_string(v); }
-
-bool parse_field(const std::string& s, std::string* v) {
-  *v = s;
-  return true;
-}
-bool parse_field(const std::string& s, double* v) {
-  char* end = nullptr;
-  *v = std::strtod(s.c_str(), &end);
-  return !s.empty() && *end == '\0';
-}
-bool parse_field(const std::string& s, int64_t* v) {
-  char* end = nullptr;
-  errno = 0;
-  *v = std::strtoll(s.c_str(), &end, 10);
-  return !s.empty() && *end == '\0' && errno == 0;
-}
-bool parse_field(const std::string& s, int* v) {
-  int64_t w = 0;
-  if (!parse_field(s, &w) || w < INT32_MIN || w > INT32_MAX) return false;
-  *v = static_cast<int>(w);
-  return true;
-}
-bool parse_field(const std::string& s, uint64_t* v) {
-  char* end = nullptr;
-  errno = 0;
-  *v = std::strtoull(s.c_str(), &end, 10);
-  return !s.empty() && s[0] != '-' && *end == '\0' && errno == 0;
-}
-
-template <typename Row>
-std::string header_of() {
-  Row row;
-  std::string h;
-  Row::columns(row,
-               [&](const char* name, auto&) { h += (h.empty() ? "" : ",") + std::string(name); });
-  return h;
-}
-
-template <typename Row>
-std::string rows_csv(const std::vector<Row>& rows) {
-  std::string text = header_of<Row>() + "\n";
-  for (const Row& r : rows) {
-    bool first = true;
-    Row::columns(r, [&](const char*, const auto& field) {
-      text += (first ? "" : ",") + format_field(field);
-      first = false;
-    });
-    text += "\n";
-  }
-  return text;
-}
-
-template <typename Row>
-bool parse_rows(const std::string& text, std::vector<Row>* rows, std::string* error) {
-  rows->clear();
-  std::istringstream in(text);
-  std::string line;
-  if (!std::getline(in, line) || line != header_of<Row>()) {
-    *error = "not this kind of CSV (its header differs)";
-    return false;
-  }
-  std::vector<std::string> fields;
-  for (int number = 2; std::getline(in, line); ++number) {
-    if (line.empty()) continue;
-    Row row;
-    size_t i = 0;
-    bool ok = split_csv(line, &fields);
-    Row::columns(row, [&](const char*, auto& field) {
-      ok = ok && i < fields.size() && parse_field(fields[i], &field);
-      ++i;
-    });
-    if (!ok || i != fields.size()) {
-      *error = "line " + std::to_string(number) + " is not a row of this CSV";
-      return false;
-    }
-    rows->push_back(std::move(row));
-  }
-  return true;
-}
 
 std::string read_text(const std::string& path, bool* ok) {
   std::ifstream in(path);
@@ -331,13 +240,13 @@ std::string summary_markdown(const GridSpec& grid, const SummaryOptions& opt,
 
 }  // namespace
 
-std::string table_csv(const std::vector<RunEvalRow>& rows) { return rows_csv(rows); }
-std::string table_csv(const std::vector<SummaryRow>& rows) { return rows_csv(rows); }
+std::string table_csv(const std::vector<RunEvalRow>& rows) { return csv::table(rows); }
+std::string table_csv(const std::vector<SummaryRow>& rows) { return csv::table(rows); }
 bool parse_table_csv(const std::string& text, std::vector<RunEvalRow>* rows, std::string* error) {
-  return parse_rows(text, rows, error);
+  return csv::parse_table(text, rows, error);
 }
 bool parse_table_csv(const std::string& text, std::vector<SummaryRow>* rows, std::string* error) {
-  return parse_rows(text, rows, error);
+  return csv::parse_table(text, rows, error);
 }
 
 void mean_and_stderr(const std::vector<double>& values, double* mean, double* stderr_value) {
