@@ -41,7 +41,7 @@ const Command kCommands[] = {
     {"eval", "a policy's mean return and standard error per morphology (deterministic)",
      run_eval},
     {"curves", "several training runs in one picture, against wall-clock minutes", run_curves},
-    {"experiment", "a grid of training runs (suites x archs x seeds), resumable; curves and zero-shot table",
+    {"experiment", "a grid of training runs (suites x methods x seeds), resumable; curves and zero-shot table",
      run_experiment},
     {"attention", "a transformer's attention masks on a rollout, as the paper analyses them",
      run_attention},

@@ -110,10 +110,14 @@ TEST(Experiment, GridRunsEveryCellResumesRerunsNothingAndSummarizes) {
     std::vector<std::string> kept;
     for (const auto& e : fs::directory_iterator(run.dir + "/policies")) kept.push_back(e.path());
     std::sort(kept.begin(), kept.end());
-    // Rounds of the four walkers are about 100 steps here: a checkpoint after the first and one
-    // at the end (the half-way run kept only those of its resumed part).
-    ASSERT_GE(kept.size(), run.dir == half ? 1u : 2u) << run.label();
-    int64_t previous = 0;
+    // Rounds of the four walkers are about 100 steps here: the untrained actor, a checkpoint
+    // after the first round and one at the end (the half-way run kept only those of its resumed
+    // part).
+    ASSERT_GE(kept.size(), run.dir == half ? 1u : 3u) << run.label();
+    if (run.dir != half) {
+      EXPECT_EQ(kept.front(), kept_policy_path(run.dir, 0));
+    }
+    int64_t previous = -1;
     for (const std::string& path : kept) {
       LoadResult k = Policy::load_file(path);
       ASSERT_TRUE(k.ok()) << path << ": " << k.message;

@@ -148,6 +148,24 @@ RunResult run_training(const TrainConfig& config, const RunOptions& opt) {
   std::string title = "amorph train (" + trainer.config().preset + ", seed " +
                       std::to_string(trainer.config().seed) + ")";
 
+  // keep_policies: the actor as policies/policy_<total steps>.amorph (the untrained one at 0).
+  auto keep_policy = [&](const std::vector<uint8_t>& policy) -> bool {
+    const std::string kept = kept_policy_path(opt.out_dir, trainer.counters().total_steps);
+    const std::filesystem::path folder = std::filesystem::path(kept).parent_path();
+    std::error_code made_ec;
+    std::filesystem::create_directories(folder, made_ec);
+    if (made_ec) {
+      error = "cannot create " + folder.string() + ": " + made_ec.message();
+      return false;
+    }
+    return write_policy_file(kept, policy, &error);
+  };
+  // A fresh run keeps its untrained actor too: where the attention masks start from.
+  const bool kept_start =
+      !writer || opt.resume || !opt.keep_policies ||
+      keep_policy(trainer.export_actor(utc_now(), opt.program_version));
+  if (!all_ok(kept_start)) return fail(TrainError::kIo, writer ? error : writer_failed);
+
   // The files a checkpoint writes, in the order that keeps them consistent: the policy and the
   // picture first, then the state (a crash between them leaves the previous state, which the
   // metrics rows after it are trimmed back to on resume).
@@ -159,17 +177,7 @@ RunResult run_training(const TrainConfig& config, const RunOptions& opt) {
     if (!write_policy_file(policy_path(opt.out_dir), policy, &error) ||
         !io::write_file_atomic(curve_path(opt.out_dir), svg.data(), svg.size(), &error))
       return false;
-    if (with_state && opt.keep_policies) {
-      const std::string kept = kept_policy_path(opt.out_dir, trainer.counters().total_steps);
-      std::error_code made_ec;
-      std::filesystem::create_directories(std::filesystem::path(kept).parent_path(), made_ec);
-      if (made_ec) {
-        error = "cannot create " + std::filesystem::path(kept).parent_path().string() + ": " +
-                made_ec.message();
-        return false;
-      }
-      if (!write_policy_file(kept, policy, &error)) return false;
-    }
+    if (with_state && opt.keep_policies && !keep_policy(policy)) return false;
     return !with_state || trainer.save(ckpt, &error);
   };
 

@@ -12,8 +12,9 @@
 //                       is the one to deploy
 //   learning_curve.svg  the curves of metrics.csv (and eval.csv), redrawn with every checkpoint
 //   policies/policy_<steps>.amorph
-//                       with keep_policies: every checkpoint's actor, kept (steps: total env
-//                       steps, 12 digits, so that names sort in training order)
+//                       with keep_policies: every checkpoint's actor, kept, and a fresh run's
+//                       untrained one at 0 (steps: total env steps, 12 digits, so that names
+//                       sort in training order)
 //   config.json         written by the caller (on_start), e.g. `amorph train`
 // Every file is replaced atomically (temporary file, fsync, rename); metrics rows are appended.
 //
