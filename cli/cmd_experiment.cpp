@@ -477,6 +477,8 @@ int run_experiment(int argc, char** argv) {
   args.flag("--no-summary", "run the grid but do not write the summary");
   args.option("--summary-episodes", "K",
               "deterministic episodes per body and run in the summary (the paper: 100)", "10");
+  args.option("--summary-figures", "NAME=M,M;...",
+              "extra curve pictures of some methods each, e.g. graphs=smp,smp-star,smp-line");
   args.option("--summary-seed", "S", "reset-noise seed of those episodes (amorph eval --seed)",
               "1");
   args.option("--config", "paper|small", "network and learning-rate preset (train --config)");
@@ -509,6 +511,11 @@ int run_experiment(int argc, char** argv) {
   trainer::SummaryOptions summary;
   summary.episodes = static_cast<int>(summary_episodes);
   summary.seed = static_cast<uint64_t>(summary_seed);
+  if (args.has("--summary-figures"))
+    if (std::string why = trainer::parse_summary_figures(args.str("--summary-figures"),
+                                                         &summary.figures);
+        !why.empty())
+      return args.usage_error("--summary-figures: " + why);
   summary.threads = cores;  // the grid is done by then: every core is free for the evaluations
   summary.progress = [](const std::string& line) { std::fprintf(stderr, "%s\n", line.c_str()); };
 

@@ -233,11 +233,23 @@ TEST(Experiment, GridRunsEveryCellResumesRerunsNothingAndSummarizes) {
   ASSERT_FALSE(read_run_status(other, 150, &status, &error));
   EXPECT_NE(error.find("holds a smp run, not a transformer one"), std::string::npos) << error;
 
-  // --summary-only rebuilds the same tables from the runs (and DIR/grid.txt).
+  // --summary-only rebuilds the same tables from the runs (and DIR/grid.txt), here with a
+  // picture of one method only.
   fs::remove_all(out + "/summary");
-  r = run_command(kAmorph + " experiment --summary-only --out " + out + kSummaryOptions);
+  r = run_command(kAmorph + " experiment --summary-only --out " + out + kSummaryOptions +
+                  " --summary-figures 'star=smp-star'");
   ASSERT_EQ(r.status, 0) << r.output;
   EXPECT_EQ(slurp(out + "/summary/zero_shot.csv"), zero_shot);
+  const std::string star = slurp(out + "/summary/curves_walker++_star.svg");
+  EXPECT_NE(star.find("SMP, star (2 seeds)"), std::string::npos) << star;
+  EXPECT_EQ(star.find("AMORPHEUS"), std::string::npos) << "only the figure's methods";
+  EXPECT_NE(slurp(out + "/summary/summary.md").find("star: [curves_walker++_star.svg]"),
+            std::string::npos);
+  r = run_command(kAmorph + " experiment --summary-only --out " + out + kSummaryOptions +
+                  " --summary-figures 'lines=smp-line'");
+  EXPECT_EQ(r.status, 1) << r.output;
+  EXPECT_NE(r.output.find("figure lines: the grid has no method smp-line"), std::string::npos)
+      << r.output;
   fs::remove_all(out);
 }
 
@@ -331,6 +343,8 @@ TEST(Experiment, RefusesBadGridsBeforeStartingAnything) {
       {" --suites walker++ --methods transformer-no-conditioning --condition-decoder 1",
        "--condition-decoder is set by the method 'transformer-no-conditioning'"},
       {" --suites walker++ --keep-policies 2", "--keep-policies must be 0 or 1"},
+      {" --suites walker++ --summary-figures 'a b=smp'", "--summary-figures: 'a b=smp' is not"},
+      {" --suites walker++ --summary-figures 'x=smp,gnn'", "figure x: unknown method 'gnn'"},
       {" --suites walker++ --seeds 1,x", "--seeds expects comma-separated integers"},
       {" --suites walker++ --seeds 1,-2", "--seeds: -2 is negative"},
       {" --suites walker++ --seeds 1,2,1", "seed 1 is given twice"},

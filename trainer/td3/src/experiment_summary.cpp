@@ -141,8 +141,10 @@ std::string join(const std::vector<std::string>& v, const char* sep) {
 }
 
 // The curves' pictures: against env steps (what the paper plots) and against wall-clock minutes.
-std::string curve_file(const std::string& suite, CurveAxis axis = CurveAxis::kEnvSteps) {
-  return "curves_" + suite + (axis == CurveAxis::kWallMinutes ? "_minutes" : "") + ".svg";
+std::string curve_file(const std::string& suite, CurveAxis axis = CurveAxis::kEnvSteps,
+                       const std::string& figure = "") {
+  return "curves_" + suite + (figure.empty() ? "" : "_" + figure) +
+         (axis == CurveAxis::kWallMinutes ? "_minutes" : "") + ".svg";
 }
 
 // Per method, the mean over seeds of each seed's mean over the bodies of one split (the paper's
@@ -193,7 +195,11 @@ std::string summary_markdown(const GridSpec& grid, const SummaryOptions& opt,
     md << "\n## " << suite << "\n\n![" << suite << ": learning curves across seeds]("
        << curve_file(suite) << ")\n\nAgainst wall-clock minutes: ["
        << curve_file(suite, CurveAxis::kWallMinutes) << "]("
-       << curve_file(suite, CurveAxis::kWallMinutes) << ").\n\n";
+       << curve_file(suite, CurveAxis::kWallMinutes) << ").";
+    for (const SummaryFigure& f : opt.figures)
+      md << " " << f.name << ": [" << curve_file(suite, CurveAxis::kEnvSteps, f.name) << "]("
+         << curve_file(suite, CurveAxis::kEnvSteps, f.name) << ").";
+    md << "\n\n";
     // Seeds per method, from any of its rows (every body of a run is scored together).
     std::map<std::string, int> seeds_of;
     for (const SummaryRow& r : res.rows)
@@ -239,6 +245,36 @@ std::string summary_markdown(const GridSpec& grid, const SummaryOptions& opt,
 }
 
 }  // namespace
+
+std::string parse_summary_figures(const std::string& text, std::vector<SummaryFigure>* figures) {
+  figures->clear();
+  std::stringstream all(text);
+  for (std::string item; std::getline(all, item, ';');) {
+    if (item.empty()) continue;
+    const size_t eq = item.find('=');
+    SummaryFigure f;
+    f.name = item.substr(0, eq);
+    if (eq == std::string::npos || f.name.empty() ||
+        f.name.find_first_not_of("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789-_") !=
+            std::string::npos)
+      return "'" + item + "' is not name=method,method,... (a name of letters, digits, - and _)";
+    std::stringstream methods(item.substr(eq + 1));
+    for (std::string m; std::getline(methods, m, ',');) {
+      if (m.empty()) continue;
+      if (!find_grid_method(m))
+        return "figure " + f.name + ": unknown method '" + m + "'; methods: " +
+               join(grid_method_names(), ", ");
+      if (std::find(f.methods.begin(), f.methods.end(), m) != f.methods.end())
+        return "figure " + f.name + ": method '" + m + "' is given twice";
+      f.methods.push_back(m);
+    }
+    if (f.methods.empty()) return "figure " + f.name + " names no methods";
+    for (const SummaryFigure& g : *figures)
+      if (g.name == f.name) return "figure " + f.name + " is given twice";
+    figures->push_back(std::move(f));
+  }
+  return "";
+}
 
 std::string table_csv(const std::vector<RunEvalRow>& rows) { return csv::table(rows); }
 std::string table_csv(const std::vector<SummaryRow>& rows) { return csv::table(rows); }
@@ -431,6 +467,13 @@ bool write_summary(const GridSpec& grid, const std::string& out_dir, const Summa
   auto say = [&](const std::string& line) {
     if (opt.progress) opt.progress(line);
   };
+  for (const SummaryFigure& f : opt.figures)
+    for (const std::string& m : f.methods)
+      if (std::find(grid.methods.begin(), grid.methods.end(), m) == grid.methods.end()) {
+        *error = "figure " + f.name + ": the grid has no method " + m + " (it has " +
+                 join(grid.methods, ", ") + ")";
+        return false;
+      }
   const std::vector<GridRun> runs = grid_runs(grid, out_dir);
   std::vector<const GridRun*> finished;
   std::set<std::string> unreadable;  // dirs whose run is not this grid's cell: no curve either
@@ -522,7 +565,9 @@ bool write_summary(const GridSpec& grid, const std::string& out_dir, const Summa
   // The curves: every run with rounds, finished or not.
   for (const std::string& suite : grid.suites) {
     std::vector<SeedCurve> curves, curves_minutes;
+    std::map<std::string, size_t> curve_of;  // method -> its place in curves
     for (const std::string& method : grid.methods) {
+      curve_of[method] = curves.size();
       std::vector<RunLogs> seeds;
       for (const GridRun& run : runs) {
         if (run.suite != suite || run.method != method || unreadable.count(run.dir)) continue;
@@ -548,6 +593,14 @@ bool write_summary(const GridSpec& grid, const std::string& out_dir, const Summa
                seed_curves_svg(curves_minutes,
                                suite + ": mean over seeds +- s.e., by training time")))
       return false;
+    for (const SummaryFigure& f : opt.figures) {
+      std::vector<SeedCurve> some;
+      for (const std::string& method : f.methods)
+        if (curve_of.count(method)) some.push_back(curves[curve_of[method]]);
+      if (!write(curve_file(suite, CurveAxis::kEnvSteps, f.name),
+                 seed_curves_svg(some, suite + " (" + f.name + "): mean over seeds +- s.e.")))
+        return false;
+    }
   }
   if (!write("runs.csv", table_csv(result->runs)) ||
       !write("zero_shot.csv", table_csv(result->rows)) ||

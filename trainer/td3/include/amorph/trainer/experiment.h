@@ -14,7 +14,8 @@
 //                                   summary's evaluations of its final policy, kept as a cache)
 //   OUT/summary/                    summary.md, zero_shot.csv, runs.csv, curves_<suite>.svg
 //                                   (against env steps), curves_<suite>_minutes.svg (against
-//                                   training wall-clock minutes)
+//                                   training wall-clock minutes), curves_<suite>_<figure>.svg
+//                                   (SummaryOptions::figures: some methods only)
 //
 // Resumption: a run whose policy.amorph says training_steps >= the grid's steps (and which has a
 // checkpoint) is finished and never started again; one with a checkpoint short of it resumes
@@ -212,10 +213,20 @@ SeedCurve seed_curve(const std::vector<RunLogs>& seeds, const std::string& label
 // the curves' axis; drawn with the same frame as learning_curve_svg.
 std::string seed_curves_svg(const std::vector<SeedCurve>& curves, const std::string& title);
 
+// A picture of some of the grid's methods only (curves_<suite>_<name>.svg), e.g. one finding's.
+struct SummaryFigure {
+  std::string name;                  // letters, digits, '-' and '_'
+  std::vector<std::string> methods;  // the grid's, in legend order
+};
+// "name=m1,m2;name=m3,m4" (methods comma-separated, figures ';'-separated) into figures; "" or
+// what is wrong (a bad name, an unknown or repeated method, an empty figure).
+std::string parse_summary_figures(const std::string& text, std::vector<SummaryFigure>* figures);
+
 struct SummaryOptions {
   int episodes = 10;  // deterministic episodes per body and run (the paper: 100)
   uint64_t seed = 1;  // their reset-noise seed, the same for every policy
   int threads = 1;    // runs evaluated at once
+  std::vector<SummaryFigure> figures;  // extra pictures beside the one of every method
   std::function<void(const std::string&)> progress;  // progress lines (nullable)
 };
 
