@@ -116,15 +116,18 @@ fi
 # checkpoints. The repository keeps the pictures and the per-layer numbers (the per-step CSVs
 # stay with the runs).
 if [[ $suites == walker++ ]]; then
+  # The runs' own tokens: the reference's aliasing when the grid trained with it.
+  token_args=()
+  [[ $extra == *"--mujoco-py-xpos-aliasing 1"* ]] && token_args=(--xpos-aliasing)
   for run in "$dir"/walker++/transformer/seed*; do
     [[ -f $run/policy.amorph ]] || continue
     seed=${run##*/}
     analysis=$dir/attention/$seed
     "$amorph" attention --policy "$run/policy.amorph" --env walker_7_main --steps 1000 \
-      --out "$analysis/final" >/dev/null
+      "${token_args[@]}" --out "$analysis/final" >/dev/null
     kept=$(find "$run/policies" -name 'policy_*.amorph' 2>/dev/null | sort | paste -sd, -)
     [[ -n $kept ]] && "$amorph" attention --policies "$kept" --env walker_7_main --steps 1000 \
-      --out "$analysis/evolution" >/dev/null
+      "${token_args[@]}" --out "$analysis/evolution" >/dev/null
     to=$keep/attention/$seed
     mkdir -p "$to"
     cp "$analysis"/final/*.svg "$analysis"/final/attention_layers.csv "$to/"
