@@ -103,8 +103,9 @@ int run_train(int argc, char** argv) {
       "at the next safe point with a clean checkpoint (exit status 130 after a signal).\n"
       "--resume continues DIR's run from its checkpoint, with its configuration (options given\n"
       "must agree with it) and its --threads, --checkpoint-every, --eval-every,\n"
-      "--eval-episodes and --keep-policies unless given again; N steps straight and N/2 + --resume to N give the\n"
-      "same weights bit for bit with the same --threads. docs/training.md explains every option.\n"
+      "--eval-episodes and --keep-policies unless given again; N steps straight and\n"
+      "N/2 + --resume to N give the same weights bit for bit with the same --threads.\n"
+      "docs/training.md explains every option.\n"
       "Under mpirun -n K or srun (a build with MPI) the K processes train one run together, each\n"
       "TD3 step split over them; rank 0 writes DIR. docs/scale.md: what is split, which bits are\n"
       "promised, --morphologies-per-step for more ranks than the batch can feed.");
