@@ -171,14 +171,24 @@ TEST(Td3Cli, ResumeKeepsTheRunsScheduleUnlessGivenAgain) {
   const std::string stale = dir + "/checkpoint.ckpt.tmp." + std::to_string(gone);
   const std::string stale_csv = dir + "/eval.csv.tmp." + std::to_string(gone);
   const std::string live = dir + "/metrics.csv.tmp.1";  // pid 1 is always alive
-  for (const std::string& f : {stale, stale_csv, live}) std::ofstream(f) << "partial";
+  // A kept policy's temporary (--keep-policies) is the run's too; a file the run does not
+  // write is the user's, whatever its name, and stays.
+  std::filesystem::create_directories(dir + "/policies");
+  const std::string stale_kept = dir + "/policies/policy_000000000040.amorph.tmp." +
+                                 std::to_string(gone);
+  const std::string users = dir + "/notes.txt.tmp." + std::to_string(gone);
+  const std::string users_kept = dir + "/policies/policy_40.amorph.tmp." + std::to_string(gone);
+  for (const std::string& f : {stale, stale_csv, live, stale_kept, users, users_kept})
+    std::ofstream(f) << "partial";
   r = run_command(kAmorph + " train --resume --out " + dir + " --steps 150");
   ASSERT_EQ(r.status, 0) << r.output;
-  EXPECT_NE(r.output.find("removed 2 stale temporary files"), std::string::npos) << r.output;
-  EXPECT_FALSE(std::filesystem::exists(stale));
-  EXPECT_FALSE(std::filesystem::exists(stale_csv));
-  EXPECT_TRUE(std::filesystem::exists(live));
-  std::filesystem::remove(live);
+  EXPECT_NE(r.output.find("removed 3 stale temporary files"), std::string::npos) << r.output;
+  for (const std::string& f : {stale, stale_csv, stale_kept})
+    EXPECT_FALSE(std::filesystem::exists(f)) << f;
+  for (const std::string& f : {live, users, users_kept}) {
+    EXPECT_TRUE(std::filesystem::exists(f)) << f;
+    std::filesystem::remove(f);
+  }
   EXPECT_GE(eval_rows(), rows_before + 2) << slurp(dir + "/eval.csv");
   std::string config = slurp(dir + "/config.json");
   EXPECT_NE(config.find("\"eval_every\":30,\"eval_episodes\":2"), std::string::npos) << config;

@@ -14,22 +14,24 @@
 
 namespace amorph::trainer::io {
 
-int remove_stale_temporaries(const std::string& dir, const std::vector<std::string>& names) {
+int remove_stale_temporaries(const std::string& dir,
+                             const std::function<bool(const std::string& name)>& is_run_file) {
+  static const std::string kMarker = ".tmp.";
   int removed = 0;
   std::error_code ec;
   for (const auto& entry : std::filesystem::directory_iterator(dir, ec)) {
     const std::string file = entry.path().filename().string();
-    for (const std::string& name : names) {
-      const std::string prefix = name + ".tmp.";
-      if (file.compare(0, prefix.size(), prefix) != 0 || file.size() == prefix.size()) continue;
-      const std::string pid_text = file.substr(prefix.size());
-      if (pid_text.find_first_not_of("0123456789") != std::string::npos) continue;
-      const long pid = std::strtol(pid_text.c_str(), nullptr, 10);
-      if (pid == ::getpid()) continue;  // ours, in use
-      const bool alive = pid > 0 && (::kill(static_cast<pid_t>(pid), 0) == 0 || errno == EPERM);
-      if (alive) continue;  // another live writer's
-      if (std::filesystem::remove(entry.path(), ec)) ++removed;
-    }
+    const size_t marker = file.rfind(kMarker);
+    if (marker == std::string::npos || marker == 0 || !is_run_file(file.substr(0, marker)))
+      continue;
+    const std::string pid_text = file.substr(marker + kMarker.size());
+    if (pid_text.empty() || pid_text.find_first_not_of("0123456789") != std::string::npos)
+      continue;
+    const long pid = std::strtol(pid_text.c_str(), nullptr, 10);
+    if (pid == ::getpid()) continue;  // ours, in use
+    const bool alive = pid > 0 && (::kill(static_cast<pid_t>(pid), 0) == 0 || errno == EPERM);
+    if (alive) continue;  // another live writer's
+    if (std::filesystem::remove(entry.path(), ec)) ++removed;
   }
   return removed;
 }

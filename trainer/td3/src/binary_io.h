@@ -13,6 +13,7 @@
 
 #include <cstdint>
 #include <cstdio>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -22,8 +23,10 @@ inline constexpr size_t kHeaderBytes = 32;
 
 // Removes, from `dir`, the temporary files `<name>.tmp.<pid>` that a writer killed before it
 // committed left behind (checkpoints, the policy files, the CSVs: every file of a run is written
-// this way), for each name in `names` whose process <pid> is gone. Returns how many it removed.
-int remove_stale_temporaries(const std::string& dir, const std::vector<std::string>& names);
+// this way), for each <name> that `is_run_file` accepts and whose process <pid> is gone.
+// Returns how many it removed. Allocates; not real-time safe.
+int remove_stale_temporaries(const std::string& dir,
+                             const std::function<bool(const std::string& name)>& is_run_file);
 
 class FileWriter {
  public:

@@ -60,10 +60,24 @@ std::string metrics_path(const std::string& d) { return d + "/metrics.csv"; }
 std::string eval_path(const std::string& d) { return d + "/eval.csv"; }
 std::string curve_path(const std::string& d) { return d + "/learning_curve.svg"; }
 std::string best_policy_path(const std::string& d) { return d + "/best_policy.amorph"; }
+// A kept policy: policies/policy_<total steps, 12 digits>.amorph, so that names sort by steps.
+constexpr char kKeptPrefix[] = "policy_";
+constexpr char kKeptSuffix[] = ".amorph";
+constexpr size_t kKeptDigits = 12;
+std::string kept_policies_dir(const std::string& d) { return d + "/policies"; }
 std::string kept_policy_path(const std::string& d, int64_t steps) {
   char name[48];
-  std::snprintf(name, sizeof name, "policy_%012lld.amorph", static_cast<long long>(steps));
-  return d + "/policies/" + name;
+  std::snprintf(name, sizeof name, "%s%0*lld%s", kKeptPrefix, static_cast<int>(kKeptDigits),
+                static_cast<long long>(steps), kKeptSuffix);
+  return kept_policies_dir(d) + "/" + name;
+}
+bool is_kept_policy_name(const std::string& name) {
+  const std::string prefix = kKeptPrefix, suffix = kKeptSuffix;
+  if (name.size() != prefix.size() + kKeptDigits + suffix.size()) return false;
+  const std::string digits = name.substr(prefix.size(), kKeptDigits);
+  return name.compare(0, prefix.size(), prefix) == 0 &&
+         name.compare(name.size() - suffix.size(), suffix.size(), suffix) == 0 &&
+         digits.find_first_not_of("0123456789") == std::string::npos;
 }
 
 bool write_file_atomic(const std::string& path, const std::string& content, std::string* error) {
@@ -112,8 +126,14 @@ RunResult run_training(const TrainConfig& config, const RunOptions& opt) {
        {ckpt, policy_path(opt.out_dir), best_policy_path(opt.out_dir), metrics_path(opt.out_dir),
         eval_path(opt.out_dir), curve_path(opt.out_dir), opt.out_dir + "/config.json"})
     run_files.push_back(std::filesystem::path(path).filename().string());
-  if (const int stale = writer ? io::remove_stale_temporaries(opt.out_dir, run_files) : 0;
-      stale > 0)
+  auto is_run_file = [&](const std::string& name) {
+    return std::find(run_files.begin(), run_files.end(), name) != run_files.end();
+  };
+  const int stale = !writer ? 0
+                            : io::remove_stale_temporaries(opt.out_dir, is_run_file) +
+                                  io::remove_stale_temporaries(kept_policies_dir(opt.out_dir),
+                                                               is_kept_policy_name);
+  if (stale > 0)
     say("[train] removed " + std::to_string(stale) + " stale temporary file" +
         (stale == 1 ? "" : "s") + " left by a killed run");
 

@@ -97,6 +97,10 @@ std::string curve_path(const std::string& dir);
 std::string best_policy_path(const std::string& dir);
 // DIR/policies/policy_<steps>.amorph: the policy a checkpoint at `steps` kept (keep_policies).
 std::string kept_policy_path(const std::string& dir, int64_t steps);
+// DIR/policies, the folder of the kept policies.
+std::string kept_policies_dir(const std::string& dir);
+// Whether a file name is a kept policy's ("policy_000000025000.amorph").
+bool is_kept_policy_name(const std::string& name);
 
 // Writes `content` to `path` atomically and durably (temporary file, fsync, rename).
 bool write_file_atomic(const std::string& path, const std::string& content, std::string* error);
